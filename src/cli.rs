@@ -1,0 +1,129 @@
+//! The `shes` command line: raw arguments (clap) in, one validated
+//! configuration per verb, then the library call.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+
+use crate::physics::{Base, PhysicsConfig};
+use crate::robot::RobotModel;
+use crate::{bench, trace};
+
+#[derive(Parser, Debug)]
+#[command(name = "shes", version, about = "Scalable Hierarchical Evolution Strategies")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// Where the robot comes from: the embedded Ant unless both files are given.
+#[derive(clap::Args, Debug)]
+struct RobotArgs {
+    /// Robot URDF file (default: the built-in robots/ant.urdf).
+    #[arg(long, requires = "robot_params")]
+    robot_urdf: Option<PathBuf>,
+    /// The robot's parameters file (default: the built-in robots/ant.toml).
+    #[arg(long, requires = "robot_urdf")]
+    robot_params: Option<PathBuf>,
+}
+
+impl RobotArgs {
+    fn load(&self) -> Result<RobotModel> {
+        Ok(match (&self.robot_urdf, &self.robot_params) {
+            (Some(u), Some(p)) => RobotModel::load(u, p)?,
+            _ => RobotModel::ant()?,
+        })
+    }
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run open-loop controls and write the state trace (MuJoCo layout).
+    Trace {
+        /// Controls CSV: one row per env step, one column per actuator.
+        #[arg(long)]
+        controls: PathBuf,
+        /// Output trace CSV.
+        #[arg(long)]
+        out: PathBuf,
+        /// Weld the root at its start pose.
+        #[arg(long)]
+        fixed_base: bool,
+        /// Start qpos: nq comma-separated numbers (default: the reference reset).
+        #[arg(long, allow_hyphen_values = true)]
+        init_qpos: Option<String>,
+        #[command(flatten)]
+        robot: RobotArgs,
+    },
+    /// Measure throughput.
+    Bench {
+        /// What to measure.
+        #[arg(value_enum, default_value = "physics")]
+        what: BenchWhat,
+        /// Print one JSON object instead of a table.
+        #[arg(long)]
+        json: bool,
+        /// Runs to take the median over.
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+        /// Env steps per run.
+        #[arg(long, default_value_t = 5000)]
+        steps: usize,
+        #[command(flatten)]
+        robot: RobotArgs,
+    },
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum BenchWhat {
+    Physics,
+}
+
+pub fn run() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Trace {
+            controls,
+            out,
+            fixed_base,
+            init_qpos,
+            robot,
+        } => {
+            let model = robot.load()?;
+            let text = std::fs::read_to_string(&controls).with_context(|| format!("cannot read {}", controls.display()))?;
+            let rows = trace::parse_controls(&text, &controls.display().to_string(), model.actuators.len())?;
+            let qpos0 = match init_qpos {
+                Some(q) => trace::parse_qpos(&q, model.nq())?,
+                None => model.reference_qpos(),
+            };
+            let base = if fixed_base { Base::Fixed } else { Base::Free };
+            let config = PhysicsConfig::default();
+            let trace_rows = trace::run(&model, &config, base, &qpos0, &rows)?;
+            trace::write_csv(&out, model.nq(), model.nv(), &trace_rows)?;
+            eprintln!("wrote {} rows to {}", trace_rows.len(), out.display());
+        }
+        Command::Bench {
+            what: BenchWhat::Physics,
+            json,
+            runs,
+            steps,
+            robot,
+        } => {
+            let model = robot.load()?;
+            let config = PhysicsConfig::default();
+            let b = bench::physics(&model, &config, runs.max(1), steps.max(1))?;
+            if json {
+                println!("{}", serde_json::to_string(&b)?);
+            } else {
+                println!("physics (bare robot, random controls, 1 thread, {} solver iteration(s))", b.solver_iterations);
+                println!("  ours    {:>10.0} env steps/s  (median of {} runs of {} steps)", b.physics_env_steps_per_s, b.runs_env_steps_per_s.len(), b.env_steps_per_run);
+                match (b.mujoco_env_steps_per_s, b.ratio_to_mujoco) {
+                    (Some(m), Some(r)) => println!("  MuJoCo  {m:>10.0} env steps/s  (ours/MuJoCo = {r:.2})"),
+                    _ => println!("  MuJoCo  not measured (python3 -c 'import mujoco' fails)"),
+                }
+            }
+        }
+    }
+    Ok(())
+}

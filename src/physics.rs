@@ -1,0 +1,544 @@
+//! The robot on Rapier: a reduced-coordinate multibody over a floor, stepped
+//! in MuJoCo's conventions.
+//!
+//! [`World`] is built from a [`RobotModel`] and a [`PhysicsConfig`]; one call
+//! to [`World::step`] applies the controls and advances `frame_skip` physics
+//! steps of `timestep` seconds (0.1 s for the reference Ant). The state reads
+//! out exactly as MuJoCo's `qpos`/`qvel` for a free-floating robot:
+//!
+//! | qpos    | meaning                                              |
+//! |---------|------------------------------------------------------|
+//! | 0..3    | root position x, y, z in the world frame (m)         |
+//! | 3..7    | root orientation quaternion w, x, y, z               |
+//! | 7..     | hinge angles (rad), hinge order of [`RobotModel`]    |
+//!
+//! | qvel    | meaning                                              |
+//! |---------|------------------------------------------------------|
+//! | 0..3    | root linear velocity in the world frame (m/s)        |
+//! | 3..6    | root angular velocity in the root's own frame (rad/s)|
+//! | 6..     | hinge rates (rad/s), hinge order                     |
+//!
+//! For the Ant the hinge order is hip_1, ankle_1, hip_2, ankle_2, hip_3,
+//! ankle_3, hip_4, ankle_4 (qpos 7..15, qvel 6..14); the controls are in the
+//! actuator order of `robots/ant.toml`: hip_4, ankle_4, hip_1, ankle_1, hip_2,
+//! ankle_2, hip_3, ankle_3, each clamped to its control range, torque = gear ×
+//! control.
+//!
+//! Why it is built this way:
+//! - Multibody (reduced-coordinate) joints carry MuJoCo's per-DoF armature and
+//!   damping one to one; impulse joints could not hold the Ant's light links
+//!   under armature-sized torques.
+//! - A motor torque is applied as equal and opposite torques on the hinge's
+//!   child and parent about its current world axis, re-applied every physics
+//!   step: exactly the generalised force of MuJoCo's motor.
+//! - Velocities come from the multibody's generalised velocity, not the rigid
+//!   bodies (those lag one physics step).
+//! - No sleeping, no CCD: the robot is always moving and slow next to its size.
+//! - The robot never collides with itself, only with the scene.
+//!
+//! Determinism: the same model, config and inputs give bit-identical states
+//! in any process; Rapier's `enhanced-determinism` feature makes its maths
+//! portable across machines.
+
+use rapier3d::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::robot::{RobotModel, Shape};
+
+/// Collision group of the robot's colliders: they meet only the scene.
+const ROBOT_GROUP: Group = Group::GROUP_1;
+/// Collision group of the scene (floor, walls).
+const SCENE_GROUP: Group = Group::GROUP_2;
+
+/// How the world is stepped. Configuration only; the state lives in [`World`].
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct PhysicsConfig {
+    /// Physics step (s).
+    pub timestep: f64,
+    /// Physics steps per env step.
+    pub frame_skip: usize,
+    /// Gravity along z (m/s²).
+    pub gravity: f64,
+    /// Rapier solver iterations per physics step (its substeps): cost is
+    /// linear in this.
+    pub solver_iterations: usize,
+    /// Contact constraint stiffness (Hz) and damping ratio: Rapier's contact
+    /// softness, standing in for MuJoCo's soft contacts (solref).
+    pub contact_frequency: f64,
+    pub contact_damping_ratio: f64,
+    /// A speed (m/s) above which any generalised velocity counts as a physics
+    /// blow-up.
+    pub divergence_speed: f64,
+}
+
+impl Default for PhysicsConfig {
+    fn default() -> Self {
+        PhysicsConfig {
+            timestep: 0.02,
+            frame_skip: 5,
+            gravity: -9.81,
+            solver_iterations: 1,
+            contact_frequency: 30.0,
+            contact_damping_ratio: 10.0,
+            divergence_speed: 1.0e3,
+        }
+    }
+}
+
+/// Whether the root moves freely (the normal case) or is welded in place.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Base {
+    Free,
+    /// The root is welded at its start pose: a contact-free test of the legs.
+    Fixed,
+}
+
+/// Why a step failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PhysicsError {
+    #[error("physics produced a non-finite state at physics step {step}")]
+    NonFinite { step: u64 },
+    #[error("physics blew up at physics step {step}: a velocity reached {speed:.3e}")]
+    Diverged { step: u64, speed: f64 },
+    #[error("expected {expected} values, got {got}")]
+    BadLength { expected: usize, got: usize },
+}
+
+/// The MuJoCo-layout state of the robot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct State {
+    pub qpos: Vec<f64>,
+    pub qvel: Vec<f64>,
+}
+
+impl State {
+    /// A hash of the exact bits of the state, for determinism tests.
+    pub fn bits_hash(&self) -> u64 {
+        // FNV-1a over the little-endian bytes: stable across platforms.
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for v in self.qpos.iter().chain(&self.qvel) {
+            for b in v.to_bits().to_le_bytes() {
+                h ^= u64::from(b);
+                h = h.wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        }
+        h
+    }
+}
+
+/// A hinge as the stepper needs it.
+#[derive(Clone, Debug)]
+struct HingeHandles {
+    parent: RigidBodyHandle,
+    child: RigidBodyHandle,
+    /// The child's link index in the multibody.
+    link_id: usize,
+    /// Index of the hinge's DoF in the multibody's generalised vectors.
+    dof: usize,
+    /// Unit axis in the child's frame.
+    axis: Vector,
+}
+
+/// An actuator ready to apply: which hinge, gear and range.
+#[derive(Clone, Debug)]
+struct Motor {
+    hinge: usize,
+    gear: f64,
+    low: f64,
+    high: f64,
+}
+
+/// The robot in its scene, on Rapier.
+pub struct World {
+    physics: PhysicsWorld,
+    base: Base,
+    root: RigidBodyHandle,
+    multibody: MultibodyIndex,
+    links: Vec<RigidBodyHandle>,
+    hinges: Vec<HingeHandles>,
+    motors: Vec<Motor>,
+    /// Torque per hinge for the current env step, from the controls.
+    hinge_torque: Vec<f64>,
+    frame_skip: usize,
+    divergence_speed: f64,
+    physics_steps: u64,
+    nq: usize,
+    nv: usize,
+}
+
+fn vec3(v: &nalgebra::Vector3<f64>) -> Vector {
+    Vector::new(v.x as f32, v.y as f32, v.z as f32)
+}
+
+fn rot3(q: &nalgebra::UnitQuaternion<f64>) -> Rotation {
+    Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32).normalize()
+}
+
+/// The rotation taking the x axis onto unit vector `axis`.
+fn x_onto(axis: Vector) -> Rotation {
+    Rotation::from_rotation_arc(Vector::X, axis)
+}
+
+impl World {
+    /// Builds the robot over a floor plane at z = 0, at the model's start pose
+    /// with its hinges at 0. Use [`World::set_state`] for any other start.
+    pub fn new(model: &RobotModel, config: &PhysicsConfig, base: Base) -> World {
+        let mut physics = PhysicsWorld::default();
+        physics.gravity = Vector::new(0.0, 0.0, config.gravity as f32);
+        let p = &mut physics.integration_parameters;
+        p.dt = config.timestep as f32;
+        p.num_solver_iterations = config.solver_iterations.max(1);
+        p.max_ccd_substeps = 0;
+        let softness = SpringCoefficients::new(
+            config.contact_frequency as f32,
+            config.contact_damping_ratio as f32,
+        );
+        p.contact_softness = softness;
+        p.static_contact_softness = softness;
+
+        let skin = model.contact.margin as f32;
+        let friction = model.contact.friction as f32;
+        let floor = ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(Vector::Z))
+            .friction(friction)
+            .contact_skin(skin)
+            .collision_groups(InteractionGroups::new(
+                SCENE_GROUP,
+                ROBOT_GROUP,
+                InteractionTestMode::And,
+            ))
+            .build();
+        physics.colliders.insert(floor);
+
+        // Link poses at the start configuration (hinges at 0).
+        let mut link_pose = vec![nalgebra::Isometry3::identity(); model.links.len()];
+        link_pose[0] = nalgebra::Isometry3::translation(
+            model.start_position.x,
+            model.start_position.y,
+            model.start_position.z,
+        );
+        for h in &model.hinges {
+            link_pose[h.child] = link_pose[h.parent] * h.origin;
+        }
+
+        let mut links = Vec::with_capacity(model.links.len());
+        for (i, link) in model.links.iter().enumerate() {
+            let body_type = if i == 0 && base == Base::Fixed {
+                RigidBodyType::Fixed
+            } else {
+                RigidBodyType::Dynamic
+            };
+            let pose = Pose::from_parts(vec3(&link_pose[i].translation.vector), rot3(&link_pose[i].rotation));
+            let inertia = link.inertial.inertia.map(|x| x as f32);
+            let mprops = MassProperties::with_inertia_matrix(
+                vec3(&link.inertial.com),
+                link.inertial.mass as f32,
+                Matrix::from_cols_array(&[
+                    inertia[(0, 0)],
+                    inertia[(1, 0)],
+                    inertia[(2, 0)],
+                    inertia[(0, 1)],
+                    inertia[(1, 1)],
+                    inertia[(2, 1)],
+                    inertia[(0, 2)],
+                    inertia[(1, 2)],
+                    inertia[(2, 2)],
+                ]),
+            );
+            let body = RigidBodyBuilder::new(body_type)
+                .pose(pose)
+                .additional_mass_properties(mprops)
+                .can_sleep(false)
+                .ccd_enabled(false)
+                .build();
+            let handle = physics.bodies.insert(body);
+            for shape in &link.shapes {
+                let builder = match shape {
+                    Shape::Sphere { center, radius } => {
+                        ColliderBuilder::ball(*radius as f32).translation(vec3(center))
+                    }
+                    Shape::Capsule { a, b, radius } => {
+                        ColliderBuilder::capsule_from_endpoints(vec3(a), vec3(b), *radius as f32)
+                    }
+                    Shape::Box { pose, half_extents } => {
+                        let h = vec3(half_extents);
+                        ColliderBuilder::cuboid(h.x, h.y, h.z).position(Pose::from_parts(
+                            vec3(&pose.translation.vector),
+                            rot3(&pose.rotation),
+                        ))
+                    }
+                };
+                let collider = builder
+                    .density(0.0)
+                    .friction(friction)
+                    .contact_skin(skin)
+                    .collision_groups(InteractionGroups::new(
+                        ROBOT_GROUP,
+                        SCENE_GROUP,
+                        InteractionTestMode::And,
+                    ))
+                    .build();
+                physics
+                    .colliders
+                    .insert_with_parent(collider, handle, &mut physics.bodies);
+            }
+            links.push(handle);
+        }
+
+        for h in &model.hinges {
+            let axis = vec3(&h.axis);
+            let frame1 = Pose::from_parts(
+                vec3(&h.origin.translation.vector),
+                rot3(&h.origin.rotation) * x_onto(axis),
+            );
+            let frame2 = Pose::from_rotation(x_onto(axis));
+            let joint = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+                .local_frame1(frame1)
+                .local_frame2(frame2)
+                .limits(JointAxis::AngX, [h.lower as f32, h.upper as f32])
+                .contacts_enabled(false)
+                .build();
+            physics
+                .multibody_joints
+                .insert(links[h.parent], links[h.child], joint, true)
+                .expect("a URDF tree gives a valid multibody");
+        }
+
+        let root = links[0];
+        let multibody = physics
+            .multibody_joints
+            .rigid_body_link(root)
+            .expect("the root belongs to the multibody")
+            .multibody;
+        let mb = physics
+            .multibody_joints
+            .get_multibody_mut(multibody)
+            .expect("just built");
+        mb.forward_kinematics(&physics.bodies, true);
+        let root_dofs = if base == Base::Free { 6 } else { 0 };
+        for dof in 0..root_dofs {
+            mb.damping_mut()[dof] = model.root_damping as f32;
+            mb.armature_mut()[dof] = model.root_armature as f32;
+        }
+        let mut hinges = Vec::with_capacity(model.hinges.len());
+        for h in &model.hinges {
+            let link_id = physics.multibody_joints.rigid_body_link(links[h.child]).expect("linked").id;
+            let mb = physics.multibody_joints.get_multibody_mut(multibody).expect("built");
+            let dof = mb.link(link_id).expect("linked").assembly_id();
+            mb.damping_mut()[dof] = h.damping as f32;
+            mb.armature_mut()[dof] = h.armature as f32;
+            hinges.push(HingeHandles {
+                parent: links[h.parent],
+                child: links[h.child],
+                link_id,
+                dof,
+                axis: vec3(&h.axis),
+            });
+        }
+        let motors = model
+            .actuators
+            .iter()
+            .map(|a| Motor {
+                hinge: a.hinge,
+                gear: a.gear,
+                low: a.ctrl_range[0],
+                high: a.ctrl_range[1],
+            })
+            .collect();
+
+        World {
+            physics,
+            base,
+            root,
+            multibody,
+            links,
+            hinge_torque: vec![0.0; hinges.len()],
+            hinges,
+            motors,
+            frame_skip: config.frame_skip.max(1),
+            divergence_speed: config.divergence_speed,
+            physics_steps: 0,
+            nq: model.nq(),
+            nv: model.nv(),
+        }
+    }
+
+    /// Number of controls (actuators).
+    pub fn num_controls(&self) -> usize {
+        self.motors.len()
+    }
+
+    pub fn nq(&self) -> usize {
+        self.nq
+    }
+
+    pub fn nv(&self) -> usize {
+        self.nv
+    }
+
+    /// Physics steps taken since construction.
+    pub fn physics_steps(&self) -> u64 {
+        self.physics_steps
+    }
+
+    fn multibody(&self) -> &Multibody {
+        self.physics
+            .multibody_joints
+            .get_multibody(self.multibody)
+            .expect("the world's multibody")
+    }
+
+    /// Sets the robot's generalised position and velocity (MuJoCo layout).
+    /// With [`Base::Fixed`] the root part is ignored: the root stays welded.
+    pub fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<(), PhysicsError> {
+        for (values, expected) in [(qpos, self.nq), (qvel, self.nv)] {
+            if values.len() != expected {
+                return Err(PhysicsError::BadLength { expected, got: values.len() });
+            }
+        }
+        let root_rot = Rotation::from_xyzw(qpos[4] as f32, qpos[5] as f32, qpos[6] as f32, qpos[3] as f32).normalize();
+        if self.base == Base::Free {
+            let pose = Pose::from_parts(Vector::new(qpos[0] as f32, qpos[1] as f32, qpos[2] as f32), root_rot);
+            self.physics.bodies[self.root].set_position(pose, true);
+        }
+        let mb = self
+            .physics
+            .multibody_joints
+            .get_multibody_mut(self.multibody)
+            .expect("the world's multibody");
+        // Hinges: displace from their current angle to the requested one.
+        mb.forward_kinematics(&self.physics.bodies, true);
+        let mut disp = vec![0.0f32; mb.ndofs()];
+        for (i, h) in self.hinges.iter().enumerate() {
+            let current = mb.link(h.link_id).expect("linked").joint().coords()[3];
+            disp[h.dof] = qpos[7 + i] as f32 - current;
+        }
+        mb.apply_displacements(&disp);
+        mb.forward_kinematics(&self.physics.bodies, false);
+        mb.update_rigid_bodies(&mut self.physics.bodies, true);
+        let mut v = mb.generalized_velocity_mut();
+        if self.base == Base::Free {
+            let lin = Vector::new(qvel[0] as f32, qvel[1] as f32, qvel[2] as f32);
+            let ang = root_rot * Vector::new(qvel[3] as f32, qvel[4] as f32, qvel[5] as f32);
+            for k in 0..3 {
+                v[k] = lin[k];
+                v[3 + k] = ang[k];
+            }
+        }
+        for (i, h) in self.hinges.iter().enumerate() {
+            v[h.dof] = qvel[6 + i] as f32;
+        }
+        Ok(())
+    }
+
+    /// One env step: clamp the controls, then `frame_skip` physics steps.
+    pub fn step(&mut self, controls: &[f64]) -> Result<(), PhysicsError> {
+        if controls.len() != self.motors.len() {
+            return Err(PhysicsError::BadLength {
+                expected: self.motors.len(),
+                got: controls.len(),
+            });
+        }
+        self.hinge_torque.fill(0.0);
+        for (m, &c) in self.motors.iter().zip(controls) {
+            // A NaN control is a caller bug that must not reach the solver.
+            let c = if c.is_nan() { 0.0 } else { c.clamp(m.low, m.high) };
+            self.hinge_torque[m.hinge] += m.gear * c;
+        }
+        for _ in 0..self.frame_skip {
+            self.apply_hinge_torques();
+            self.physics.step();
+            self.physics_steps += 1;
+        }
+        self.check_state()
+    }
+
+    fn apply_hinge_torques(&mut self) {
+        let bodies = &mut self.physics.bodies;
+        for &link in &self.links {
+            bodies[link].reset_torques(false);
+        }
+        for (h, &torque) in self.hinges.iter().zip(&self.hinge_torque) {
+            if torque == 0.0 {
+                continue;
+            }
+            let world_axis = *bodies[h.child].rotation() * h.axis;
+            let t = world_axis * torque as f32;
+            bodies[h.child].add_torque(t, false);
+            bodies[h.parent].add_torque(-t, false);
+        }
+    }
+
+    fn check_state(&self) -> Result<(), PhysicsError> {
+        let v = self.multibody().generalized_velocity();
+        let root = self.physics.bodies[self.root].position();
+        let mut max_speed = 0.0f64;
+        for x in v.iter() {
+            if !x.is_finite() {
+                return Err(PhysicsError::NonFinite { step: self.physics_steps });
+            }
+            max_speed = max_speed.max(f64::from(x.abs()));
+        }
+        if !(root.translation.is_finite() && root.rotation.is_finite()) {
+            return Err(PhysicsError::NonFinite { step: self.physics_steps });
+        }
+        if max_speed > self.divergence_speed {
+            return Err(PhysicsError::Diverged {
+                step: self.physics_steps,
+                speed: max_speed,
+            });
+        }
+        Ok(())
+    }
+
+    /// Writes qpos (length [`World::nq`]) into `out`.
+    pub fn write_qpos(&self, out: &mut [f64]) {
+        let root = self.physics.bodies[self.root].position();
+        let (t, r) = (root.translation, root.rotation);
+        out[..7].copy_from_slice(&[
+            f64::from(t.x),
+            f64::from(t.y),
+            f64::from(t.z),
+            f64::from(r.w),
+            f64::from(r.x),
+            f64::from(r.y),
+            f64::from(r.z),
+        ]);
+        let mb = self.multibody();
+        for (i, h) in self.hinges.iter().enumerate() {
+            out[7 + i] = f64::from(mb.link(h.link_id).expect("linked").joint().coords()[3]);
+        }
+    }
+
+    /// Writes qvel (length [`World::nv`]) into `out`.
+    pub fn write_qvel(&self, out: &mut [f64]) {
+        let v = self.multibody().generalized_velocity();
+        if self.base == Base::Free {
+            let rot = *self.physics.bodies[self.root].rotation();
+            let ang = rot.inverse() * Vector::new(v[3], v[4], v[5]);
+            out[..6].copy_from_slice(&[
+                f64::from(v[0]),
+                f64::from(v[1]),
+                f64::from(v[2]),
+                f64::from(ang.x),
+                f64::from(ang.y),
+                f64::from(ang.z),
+            ]);
+        } else {
+            out[..6].fill(0.0);
+        }
+        for (i, h) in self.hinges.iter().enumerate() {
+            out[6 + i] = f64::from(v[h.dof]);
+        }
+    }
+
+    /// The state, freshly allocated (for tools and tests; hot loops use
+    /// [`World::write_qpos`] and [`World::write_qvel`]).
+    pub fn state(&self) -> State {
+        let mut qpos = vec![0.0; self.nq];
+        let mut qvel = vec![0.0; self.nv];
+        self.write_qpos(&mut qpos);
+        self.write_qvel(&mut qvel);
+        State { qpos, qvel }
+    }
+}
