@@ -64,9 +64,18 @@ pub struct PhysicsConfig {
     /// linear in this.
     pub solver_iterations: usize,
     /// Contact constraint stiffness (Hz) and damping ratio: Rapier's contact
-    /// softness, standing in for MuJoCo's soft contacts (solref).
+    /// softness, standing in for MuJoCo's soft contacts. The defaults are
+    /// MuJoCo's solref (0.02 s, 1) with solimp's dmax 0.8: natural frequency
+    /// 1 / (2π · 0.8 · 0.02 s) ≈ 10 Hz, damping ratio 1.
     pub contact_frequency: f64,
     pub contact_damping_ratio: f64,
+    /// Friction creep (m/s of slip per N of friction force): MuJoCo's soft
+    /// friction cone lets a loaded contact slide slowly, at a speed about
+    /// proportional to its friction force; Rapier's friction is exact
+    /// (stick or slide). 0 turns the emulation off. The default 0.03 is
+    /// measured: it brings the settling test (`tests/validation.rs`) within
+    /// 0.003 m of MuJoCo at both 1 s and 2 s.
+    pub friction_creep: f64,
     /// A speed (m/s) above which any generalised velocity counts as a physics
     /// blow-up.
     pub divergence_speed: f64,
@@ -79,8 +88,9 @@ impl Default for PhysicsConfig {
             frame_skip: 5,
             gravity: -9.81,
             solver_iterations: 1,
-            contact_frequency: 30.0,
-            contact_damping_ratio: 10.0,
+            contact_frequency: 10.0,
+            contact_damping_ratio: 1.0,
+            friction_creep: 0.03,
             divergence_speed: 1.0e3,
         }
     }
@@ -127,6 +137,25 @@ impl State {
     }
 }
 
+/// Emulates MuJoCo's soft friction: each contact's target slip velocity is
+/// set against the friction force it carried at the previous physics step.
+struct FrictionCreep {
+    /// m/s per N, divided by the physics step (impulses are N s).
+    slip_per_impulse: f32,
+}
+
+impl PhysicsHooks for FrictionCreep {
+    fn modify_solver_contacts(&self, context: &mut ContactModificationContext) {
+        let Some(m) = context.rigid_mut() else { return };
+        for contact in m.solver_contacts.iter_mut() {
+            let id = (contact.contact_id[0] & !NEW_CONTACT_BIT) as usize;
+            if let Some(point) = m.manifold.points.get(id) {
+                contact.tangent_velocity = point.data.warmstart_tangent_world * self.slip_per_impulse;
+            }
+        }
+    }
+}
+
 /// A hinge as the stepper needs it.
 #[derive(Clone, Debug)]
 struct HingeHandles {
@@ -152,6 +181,7 @@ struct Motor {
 /// The robot in its scene, on Rapier.
 pub struct World {
     physics: PhysicsWorld,
+    creep: FrictionCreep,
     base: Base,
     root: RigidBodyHandle,
     multibody: MultibodyIndex,
@@ -189,6 +219,8 @@ impl World {
         let p = &mut physics.integration_parameters;
         p.dt = config.timestep as f32;
         p.num_solver_iterations = config.solver_iterations.max(1);
+        // MuJoCo's condim 3 has sliding friction only: Coulomb per contact
+        // point, not Rapier's default manifold friction with a twist term.
         p.max_ccd_substeps = 0;
         let softness = SpringCoefficients::new(
             config.contact_frequency as f32,
@@ -196,6 +228,16 @@ impl World {
         );
         p.contact_softness = softness;
         p.static_contact_softness = softness;
+        p.friction_model = FrictionModel::Coulomb;
+        let creep = FrictionCreep {
+            // Impulses are per solver substep: timestep / iterations.
+            slip_per_impulse: (config.friction_creep * p.num_solver_iterations as f64 / config.timestep) as f32,
+        };
+        let hooks = if config.friction_creep > 0.0 {
+            ActiveHooks::MODIFY_SOLVER_CONTACTS
+        } else {
+            ActiveHooks::empty()
+        };
 
         let skin = model.contact.margin as f32;
         let friction = model.contact.friction as f32;
@@ -269,6 +311,7 @@ impl World {
                     }
                 };
                 let collider = builder
+                    .active_hooks(hooks)
                     .density(0.0)
                     .friction(friction)
                     .contact_skin(skin)
@@ -348,6 +391,7 @@ impl World {
 
         World {
             physics,
+            creep,
             base,
             root,
             multibody,
@@ -447,7 +491,7 @@ impl World {
         }
         for _ in 0..self.frame_skip {
             self.apply_hinge_torques();
-            self.physics.step();
+            self.physics.step_with_events(&self.creep, &());
             self.physics_steps += 1;
         }
         self.check_state()

@@ -69,7 +69,7 @@ def trot(steps, hip_amp, ankle_amp, freq, ankle_bias):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("outdir", nargs="?", default=os.path.join(os.path.dirname(__file__), "..", "tests", "data"))
-    ap.add_argument("--trot-hip", type=float, default=20.0)
+    ap.add_argument("--trot-hip", type=float, default=10.0)
     ap.add_argument("--trot-ankle", type=float, default=10.0)
     ap.add_argument("--trot-freq", type=float, default=1.0)
     ap.add_argument("--trot-bias", type=float, default=5.0)
