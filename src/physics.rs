@@ -100,7 +100,8 @@ impl Default for PhysicsConfig {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Base {
     Free,
-    /// The root is welded at its start pose: a contact-free test of the legs.
+    /// The root is welded at its start pose (the last [`World::set_state`]):
+    /// with the root high enough, a contact-free test of the legs.
     Fixed,
 }
 
@@ -433,7 +434,8 @@ impl World {
     }
 
     /// Sets the robot's generalised position and velocity (MuJoCo layout).
-    /// With [`Base::Fixed`] the root part is ignored: the root stays welded.
+    /// With [`Base::Fixed`] the root is welded at qpos's root pose and the
+    /// root part of qvel is ignored.
     pub fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<(), PhysicsError> {
         for (values, expected) in [(qpos, self.nq), (qvel, self.nv)] {
             if values.len() != expected {
@@ -441,10 +443,8 @@ impl World {
             }
         }
         let root_rot = Rotation::from_xyzw(qpos[4] as f32, qpos[5] as f32, qpos[6] as f32, qpos[3] as f32).normalize();
-        if self.base == Base::Free {
-            let pose = Pose::from_parts(Vector::new(qpos[0] as f32, qpos[1] as f32, qpos[2] as f32), root_rot);
-            self.physics.bodies[self.root].set_position(pose, true);
-        }
+        let pose = Pose::from_parts(Vector::new(qpos[0] as f32, qpos[1] as f32, qpos[2] as f32), root_rot);
+        self.physics.bodies[self.root].set_position(pose, true);
         let mb = self
             .physics
             .multibody_joints
@@ -574,6 +574,16 @@ impl World {
         for (i, h) in self.hinges.iter().enumerate() {
             out[6 + i] = f64::from(v[h.dof]);
         }
+    }
+
+    /// Height of the robot's lowest surface point (m): below 0 it penetrates
+    /// the floor.
+    pub fn lowest_point(&self) -> f64 {
+        self.links
+            .iter()
+            .flat_map(|&link| self.physics.bodies[link].colliders())
+            .map(|&c| f64::from(self.physics.colliders[c].compute_aabb().mins.z))
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// The state, freshly allocated (for tools and tests; hot loops use
