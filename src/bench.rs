@@ -82,7 +82,8 @@ pub fn physics(model: &RobotModel, config: &PhysicsConfig, runs: usize, steps: u
     time_physics(model, config, &controls[..steps.min(200)]); // warm up
     let runs_env_steps_per_s: Vec<f64> = (0..runs).map(|_| time_physics(model, config, &controls)).collect();
     let ours = median(&runs_env_steps_per_s);
-    let mujoco = mujoco_bench(steps).ok();
+    // SHES_NO_MUJOCO skips the comparison (tests need no Python).
+    let mujoco = if std::env::var_os("SHES_NO_MUJOCO").is_some() { None } else { mujoco_bench(steps).ok() };
     Ok(PhysicsBench {
         physics_env_steps_per_s: ours,
         runs_env_steps_per_s,

@@ -87,7 +87,9 @@ pub fn run(model: &RobotModel, config: &PhysicsConfig, base: Base, qpos0: &[f64]
     rows.push(row(&world, 0.0));
     for (k, c) in controls.iter().enumerate() {
         world.step(c).with_context(|| format!("env step {k}"))?;
-        rows.push(row(&world, (k + 1) as f64 * env_dt));
+        // Rounded so that t reads 0.3, not 0.30000000000000004.
+        let t = ((k + 1) as f64 * env_dt * 1e9).round() / 1e9;
+        rows.push(row(&world, t));
     }
     Ok(rows)
 }
@@ -103,11 +105,26 @@ pub fn write_csv(path: &Path, nq: usize, nv: usize, rows: &[Vec<f64>]) -> Result
     }
     out.push('\n');
     for r in rows {
-        let fields: Vec<String> = r.iter().map(|v| format!("{v}")).collect();
-        out.push_str(&fields.join(","));
+        for (i, v) in r.iter().enumerate() {
+            if i > 0 {
+                out.push(',');
+            }
+            write_number(&mut out, *v);
+        }
         out.push('\n');
     }
     write_atomically(path, out.as_bytes())
+}
+
+/// Shortest round-trip form, in exponent notation for tiny and huge values
+/// (Rust's `{}` would spell 1e-20 with twenty zeros).
+fn write_number(out: &mut String, v: f64) {
+    let a = v.abs();
+    if v == 0.0 || (1e-4..1e9).contains(&a) {
+        let _ = write!(out, "{v}");
+    } else {
+        let _ = write!(out, "{v:e}");
+    }
 }
 
 /// Reads a trace CSV (ours or MuJoCo's) into rows of numbers, header skipped.

@@ -1,0 +1,115 @@
+//! The `shes` binary: its verbs' outputs and its errors on bad input.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn shes() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_shes"))
+}
+
+/// A fresh folder for one test's files.
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("shes-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn data(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
+}
+
+#[test]
+fn trace_writes_one_row_per_env_step() {
+    let dir = temp_dir("trace");
+    let out = dir.join("t.csv");
+    let q = std::fs::read_to_string(data("start_qpos.txt")).unwrap();
+    let status = shes()
+        .args(["trace", "--controls"])
+        .arg(data("settle.controls.csv"))
+        .arg("--out")
+        .arg(&out)
+        .args(["--init-qpos", q.trim()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let text = std::fs::read_to_string(&out).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header.len(), 1 + 15 + 14);
+    assert_eq!((header[0], header[1], header[15], header[16], header[29]), ("t", "qpos0", "qpos14", "qvel0", "qvel13"));
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), 21, "20 control rows give the start row plus 20");
+    assert_eq!(rows[0][0], 0.0);
+    assert!((rows[20][0] - 2.0).abs() < 1e-9);
+    assert!((rows[0][3] - 0.55).abs() < 1e-6, "starts at the given pose");
+    // The ant fell onto its feet and rests there.
+    assert!(rows[20][3] > 0.3 && rows[20][3] < 0.55);
+}
+
+#[test]
+fn trace_with_fixed_base_holds_the_root() {
+    let dir = temp_dir("fixed");
+    let out = dir.join("t.csv");
+    let q = std::fs::read_to_string(data("fixed_base_qpos.txt")).unwrap();
+    let status = shes()
+        .args(["trace", "--fixed-base", "--controls"])
+        .arg(data("fixed_sine.controls.csv"))
+        .arg("--out")
+        .arg(&out)
+        .args(["--init-qpos", q.trim()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let text = std::fs::read_to_string(&out).unwrap();
+    for line in text.lines().skip(1) {
+        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        assert_eq!(&v[1..8], &[0.0, 0.0, 1.5, 1.0, 0.0, 0.0, 0.0]);
+        assert_eq!(&v[16..22], &[0.0; 6]);
+    }
+}
+
+#[test]
+fn bad_controls_name_the_file_and_line_and_write_nothing() {
+    let dir = temp_dir("bad");
+    let controls = dir.join("c.csv");
+    let out = dir.join("t.csv");
+    std::fs::write(&out, "previous contents").unwrap();
+    std::fs::write(&controls, "a,b,c,d,e,f,g,h\n0,0,0,0,0,0,0,0\n0,0,0,zero,0,0,0,0\n").unwrap();
+    let result = shes().args(["trace", "--controls"]).arg(&controls).arg("--out").arg(&out).output().unwrap();
+    assert!(!result.status.success());
+    let err = String::from_utf8_lossy(&result.stderr);
+    assert!(err.contains("c.csv:3") && err.contains("column 4"), "{err}");
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "previous contents");
+
+    std::fs::write(&controls, "0,0,0\n").unwrap();
+    let result = shes().args(["trace", "--controls"]).arg(&controls).arg("--out").arg(&out).output().unwrap();
+    assert!(!result.status.success());
+    assert!(String::from_utf8_lossy(&result.stderr).contains("expected 8 controls"));
+
+    let result = shes()
+        .args(["trace", "--init-qpos", "0,0,1", "--controls"])
+        .arg(data("settle.controls.csv"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!result.status.success());
+    assert!(String::from_utf8_lossy(&result.stderr).contains("--init-qpos"));
+
+    let result = shes().args(["trace", "--controls"]).arg(dir.join("missing.csv")).arg("--out").arg(&out).output().unwrap();
+    assert!(!result.status.success());
+    assert!(String::from_utf8_lossy(&result.stderr).contains("missing.csv"));
+}
+
+#[test]
+fn bench_physics_prints_json() {
+    let result = shes()
+        .args(["bench", "physics", "--json", "--runs", "1", "--steps", "100"])
+        .env("SHES_NO_MUJOCO", "1")
+        .output()
+        .unwrap();
+    assert!(result.status.success(), "{}", String::from_utf8_lossy(&result.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&result.stdout).expect("one JSON object");
+    assert!(v["physics_env_steps_per_s"].as_f64().unwrap() > 0.0);
+}
