@@ -77,13 +77,24 @@ pub fn median(values: &[f64]) -> f64 {
 }
 
 /// Runs the physics bench: `runs` runs of `steps` env steps each.
-pub fn physics(model: &RobotModel, config: &PhysicsConfig, runs: usize, steps: usize) -> Result<PhysicsBench> {
+pub fn physics(
+    model: &RobotModel,
+    config: &PhysicsConfig,
+    runs: usize,
+    steps: usize,
+) -> Result<PhysicsBench> {
     let controls = random_controls(model, steps, 1);
     time_physics(model, config, &controls[..steps.min(200)]); // warm up
-    let runs_env_steps_per_s: Vec<f64> = (0..runs).map(|_| time_physics(model, config, &controls)).collect();
+    let runs_env_steps_per_s: Vec<f64> = (0..runs)
+        .map(|_| time_physics(model, config, &controls))
+        .collect();
     let ours = median(&runs_env_steps_per_s);
     // SHES_NO_MUJOCO skips the comparison (tests need no Python).
-    let mujoco = if std::env::var_os("SHES_NO_MUJOCO").is_some() { None } else { mujoco_bench(steps).ok() };
+    let mujoco = if std::env::var_os("SHES_NO_MUJOCO").is_some() {
+        None
+    } else {
+        mujoco_bench(steps).ok()
+    };
     Ok(PhysicsBench {
         physics_env_steps_per_s: ours,
         runs_env_steps_per_s,
@@ -102,7 +113,14 @@ fn mujoco_bench(steps: usize) -> Result<f64> {
         .args([script, "--steps", &steps.to_string(), "--json"])
         .output()
         .context("python3 not found")?;
-    anyhow::ensure!(out.status.success(), "mujoco_bench.py failed: {}", String::from_utf8_lossy(&out.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).context("mujoco_bench.py printed no JSON")?;
-    v["env_steps_per_s"].as_f64().context("mujoco_bench.py: no env_steps_per_s")
+    anyhow::ensure!(
+        out.status.success(),
+        "mujoco_bench.py failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_slice(&out.stdout).context("mujoco_bench.py printed no JSON")?;
+    v["env_steps_per_s"]
+        .as_f64()
+        .context("mujoco_bench.py: no env_steps_per_s")
 }

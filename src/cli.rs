@@ -11,7 +11,11 @@ use crate::robot::RobotModel;
 use crate::{bench, trace};
 
 #[derive(Parser, Debug)]
-#[command(name = "shes", version, about = "Scalable Hierarchical Evolution Strategies")]
+#[command(
+    name = "shes",
+    version,
+    about = "Scalable Hierarchical Evolution Strategies"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -70,6 +74,9 @@ enum Command {
         /// Env steps per run.
         #[arg(long, default_value_t = 5000)]
         steps: usize,
+        /// Rapier solver iterations (default: the validated setting).
+        #[arg(long)]
+        solver_iterations: Option<usize>,
         #[command(flatten)]
         robot: RobotArgs,
     },
@@ -91,8 +98,13 @@ pub fn run() -> Result<()> {
             robot,
         } => {
             let model = robot.load()?;
-            let text = std::fs::read_to_string(&controls).with_context(|| format!("cannot read {}", controls.display()))?;
-            let rows = trace::parse_controls(&text, &controls.display().to_string(), model.actuators.len())?;
+            let text = std::fs::read_to_string(&controls)
+                .with_context(|| format!("cannot read {}", controls.display()))?;
+            let rows = trace::parse_controls(
+                &text,
+                &controls.display().to_string(),
+                model.actuators.len(),
+            )?;
             let qpos0 = match init_qpos {
                 Some(q) => trace::parse_qpos(&q, model.nq())?,
                 None => model.reference_qpos(),
@@ -108,18 +120,33 @@ pub fn run() -> Result<()> {
             json,
             runs,
             steps,
+            solver_iterations,
             robot,
         } => {
             let model = robot.load()?;
-            let config = PhysicsConfig::default();
+            let mut config = PhysicsConfig::default();
+            if let Some(n) = solver_iterations {
+                anyhow::ensure!(n >= 1, "--solver-iterations must be at least 1");
+                config.solver_iterations = n;
+            }
             let b = bench::physics(&model, &config, runs.max(1), steps.max(1))?;
             if json {
                 println!("{}", serde_json::to_string(&b)?);
             } else {
-                println!("physics (bare robot, random controls, 1 thread, {} solver iteration(s))", b.solver_iterations);
-                println!("  ours    {:>10.0} env steps/s  (median of {} runs of {} steps)", b.physics_env_steps_per_s, b.runs_env_steps_per_s.len(), b.env_steps_per_run);
+                println!(
+                    "physics (bare robot, random controls, 1 thread, {} solver iteration(s))",
+                    b.solver_iterations
+                );
+                println!(
+                    "  ours    {:>10.0} env steps/s  (median of {} runs of {} steps)",
+                    b.physics_env_steps_per_s,
+                    b.runs_env_steps_per_s.len(),
+                    b.env_steps_per_run
+                );
                 match (b.mujoco_env_steps_per_s, b.ratio_to_mujoco) {
-                    (Some(m), Some(r)) => println!("  MuJoCo  {m:>10.0} env steps/s  (ours/MuJoCo = {r:.2})"),
+                    (Some(m), Some(r)) => {
+                        println!("  MuJoCo  {m:>10.0} env steps/s  (ours/MuJoCo = {r:.2})")
+                    }
                     _ => println!("  MuJoCo  not measured (python3 -c 'import mujoco' fails)"),
                 }
             }

@@ -151,7 +151,8 @@ impl PhysicsHooks for FrictionCreep {
         for contact in m.solver_contacts.iter_mut() {
             let id = (contact.contact_id[0] & !NEW_CONTACT_BIT) as usize;
             if let Some(point) = m.manifold.points.get(id) {
-                contact.tangent_velocity = point.data.warmstart_tangent_world * self.slip_per_impulse;
+                contact.tangent_velocity =
+                    point.data.warmstart_tangent_world * self.slip_per_impulse;
             }
         }
     }
@@ -215,8 +216,10 @@ impl World {
     /// Builds the robot over a floor plane at z = 0, at the model's start pose
     /// with its hinges at 0. Use [`World::set_state`] for any other start.
     pub fn new(model: &RobotModel, config: &PhysicsConfig, base: Base) -> World {
-        let mut physics = PhysicsWorld::default();
-        physics.gravity = Vector::new(0.0, 0.0, config.gravity as f32);
+        let mut physics = PhysicsWorld {
+            gravity: Vector::new(0.0, 0.0, config.gravity as f32),
+            ..PhysicsWorld::default()
+        };
         let p = &mut physics.integration_parameters;
         p.dt = config.timestep as f32;
         p.num_solver_iterations = config.solver_iterations.max(1);
@@ -232,7 +235,8 @@ impl World {
         p.friction_model = FrictionModel::Coulomb;
         let creep = FrictionCreep {
             // Impulses are per solver substep: timestep / iterations.
-            slip_per_impulse: (config.friction_creep * p.num_solver_iterations as f64 / config.timestep) as f32,
+            slip_per_impulse: (config.friction_creep * p.num_solver_iterations as f64
+                / config.timestep) as f32,
         };
         let hooks = if config.friction_creep > 0.0 {
             ActiveHooks::MODIFY_SOLVER_CONTACTS
@@ -271,7 +275,10 @@ impl World {
             } else {
                 RigidBodyType::Dynamic
             };
-            let pose = Pose::from_parts(vec3(&link_pose[i].translation.vector), rot3(&link_pose[i].rotation));
+            let pose = Pose::from_parts(
+                vec3(&link_pose[i].translation.vector),
+                rot3(&link_pose[i].rotation),
+            );
             let inertia = link.inertial.inertia.map(|x| x as f32);
             let mprops = MassProperties::with_inertia_matrix(
                 vec3(&link.inertial.com),
@@ -366,8 +373,15 @@ impl World {
         }
         let mut hinges = Vec::with_capacity(model.hinges.len());
         for h in &model.hinges {
-            let link_id = physics.multibody_joints.rigid_body_link(links[h.child]).expect("linked").id;
-            let mb = physics.multibody_joints.get_multibody_mut(multibody).expect("built");
+            let link_id = physics
+                .multibody_joints
+                .rigid_body_link(links[h.child])
+                .expect("linked")
+                .id;
+            let mb = physics
+                .multibody_joints
+                .get_multibody_mut(multibody)
+                .expect("built");
             let dof = mb.link(link_id).expect("linked").assembly_id();
             mb.damping_mut()[dof] = h.damping as f32;
             mb.armature_mut()[dof] = h.armature as f32;
@@ -439,11 +453,23 @@ impl World {
     pub fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<(), PhysicsError> {
         for (values, expected) in [(qpos, self.nq), (qvel, self.nv)] {
             if values.len() != expected {
-                return Err(PhysicsError::BadLength { expected, got: values.len() });
+                return Err(PhysicsError::BadLength {
+                    expected,
+                    got: values.len(),
+                });
             }
         }
-        let root_rot = Rotation::from_xyzw(qpos[4] as f32, qpos[5] as f32, qpos[6] as f32, qpos[3] as f32).normalize();
-        let pose = Pose::from_parts(Vector::new(qpos[0] as f32, qpos[1] as f32, qpos[2] as f32), root_rot);
+        let root_rot = Rotation::from_xyzw(
+            qpos[4] as f32,
+            qpos[5] as f32,
+            qpos[6] as f32,
+            qpos[3] as f32,
+        )
+        .normalize();
+        let pose = Pose::from_parts(
+            Vector::new(qpos[0] as f32, qpos[1] as f32, qpos[2] as f32),
+            root_rot,
+        );
         self.physics.bodies[self.root].set_position(pose, true);
         let mb = self
             .physics
@@ -486,7 +512,11 @@ impl World {
         self.hinge_torque.fill(0.0);
         for (m, &c) in self.motors.iter().zip(controls) {
             // A NaN control is a caller bug that must not reach the solver.
-            let c = if c.is_nan() { 0.0 } else { c.clamp(m.low, m.high) };
+            let c = if c.is_nan() {
+                0.0
+            } else {
+                c.clamp(m.low, m.high)
+            };
             self.hinge_torque[m.hinge] += m.gear * c;
         }
         for _ in 0..self.frame_skip {
@@ -519,12 +549,16 @@ impl World {
         let mut max_speed = 0.0f64;
         for x in v.iter() {
             if !x.is_finite() {
-                return Err(PhysicsError::NonFinite { step: self.physics_steps });
+                return Err(PhysicsError::NonFinite {
+                    step: self.physics_steps,
+                });
             }
             max_speed = max_speed.max(f64::from(x.abs()));
         }
         if !(root.translation.is_finite() && root.rotation.is_finite()) {
-            return Err(PhysicsError::NonFinite { step: self.physics_steps });
+            return Err(PhysicsError::NonFinite {
+                step: self.physics_steps,
+            });
         }
         if max_speed > self.divergence_speed {
             return Err(PhysicsError::Diverged {

@@ -92,7 +92,8 @@ impl Inertial {
             return Inertial::ZERO;
         }
         let com = (self.com * self.mass + other_com.coords * other.mass) / mass;
-        let shift = |m: f64, d: Vector3<f64>| m * (Matrix3::identity() * d.dot(&d) - d * d.transpose());
+        let shift =
+            |m: f64, d: Vector3<f64>| m * (Matrix3::identity() * d.dot(&d) - d * d.transpose());
         let inertia = self.inertia
             + shift(self.mass, self.com - com)
             + rot * other.inertia * rot.transpose()
@@ -322,24 +323,42 @@ fn build(
     for (j, joint) in robot.joints.iter().enumerate() {
         let field = format!("joint '{}'", joint.name);
         let lookup = |name: &str, role: &str| {
-            link_index
-                .get(name)
-                .copied()
-                .ok_or_else(|| invalid(urdf_name, field.clone(), format!("unknown {role} link '{name}'")))
+            link_index.get(name).copied().ok_or_else(|| {
+                invalid(
+                    urdf_name,
+                    field.clone(),
+                    format!("unknown {role} link '{name}'"),
+                )
+            })
         };
         let parent = lookup(&joint.parent.link, "parent")?;
         let child = lookup(&joint.child.link, "child")?;
         if has_parent[child] {
-            return Err(invalid(urdf_name, field, format!("link '{}' has two parents", joint.child.link)));
+            return Err(invalid(
+                urdf_name,
+                field,
+                format!("link '{}' has two parents", joint.child.link),
+            ));
         }
         has_parent[child] = true;
         children[parent].push(j);
     }
-    let root = link_index.get(params.root_link.as_str()).copied().ok_or_else(|| {
-        invalid(params_name, "root_link", format!("no link '{}' in {urdf_name}", params.root_link))
-    })?;
+    let root = link_index
+        .get(params.root_link.as_str())
+        .copied()
+        .ok_or_else(|| {
+            invalid(
+                params_name,
+                "root_link",
+                format!("no link '{}' in {urdf_name}", params.root_link),
+            )
+        })?;
     if has_parent[root] {
-        return Err(invalid(params_name, "root_link", format!("'{}' is a joint's child", params.root_link)));
+        return Err(invalid(
+            params_name,
+            "root_link",
+            format!("'{}' is a joint's child", params.root_link),
+        ));
     }
 
     let mut builder = Builder {
@@ -367,7 +386,11 @@ fn build(
     }
     for (i, link) in builder.links.iter().enumerate() {
         if i > 0 && link.inertial.mass <= 0.0 {
-            return Err(invalid(urdf_name, format!("link '{}' inertial/mass", link.name), "a moving link needs mass > 0"));
+            return Err(invalid(
+                urdf_name,
+                format!("link '{}' inertial/mass", link.name),
+                "a moving link needs mass > 0",
+            ));
         }
     }
 
@@ -378,34 +401,78 @@ fn build(
             .hinges
             .iter()
             .position(|h| h.name == a.joint)
-            .ok_or_else(|| invalid(params_name, field.clone(), format!("no revolute joint '{}' in {urdf_name}", a.joint)))?;
+            .ok_or_else(|| {
+                invalid(
+                    params_name,
+                    field.clone(),
+                    format!("no revolute joint '{}' in {urdf_name}", a.joint),
+                )
+            })?;
         if actuators.iter().any(|x: &Actuator| x.hinge == hinge) {
-            return Err(invalid(params_name, field, format!("joint '{}' has two actuators", a.joint)));
+            return Err(invalid(
+                params_name,
+                field,
+                format!("joint '{}' has two actuators", a.joint),
+            ));
         }
         let gear = a.gear.unwrap_or(params.actuator_defaults.gear);
         let ctrl_range = a.ctrl_range.unwrap_or(params.actuator_defaults.ctrl_range);
         check_finite(params_name, &format!("actuators[{i}].gear"), &[gear])?;
-        if !(ctrl_range[0].is_finite() && ctrl_range[1].is_finite() && ctrl_range[0] < ctrl_range[1]) {
-            return Err(invalid(params_name, format!("actuators[{i}].ctrl_range"), "need finite low < high"));
+        if !(ctrl_range[0].is_finite()
+            && ctrl_range[1].is_finite()
+            && ctrl_range[0] < ctrl_range[1])
+        {
+            return Err(invalid(
+                params_name,
+                format!("actuators[{i}].ctrl_range"),
+                "need finite low < high",
+            ));
         }
-        actuators.push(Actuator { hinge, gear, ctrl_range });
+        actuators.push(Actuator {
+            hinge,
+            gear,
+            ctrl_range,
+        });
     }
     let c = &params.contact;
     check_finite(params_name, "contact", &[c.friction, c.margin])?;
     if c.friction < 0.0 || c.margin < 0.0 {
-        return Err(invalid(params_name, "contact", "friction and margin must be >= 0"));
+        return Err(invalid(
+            params_name,
+            "contact",
+            "friction and margin must be >= 0",
+        ));
     }
     check_finite(params_name, "start_position", &params.start_position)?;
-    for (name, d) in [("root_joint", params.root_joint), ("joint_defaults", params.joint_defaults)]
-        .into_iter()
-        .chain(params.joints.iter().map(|(k, v)| (k.as_str(), *v)))
+    for (name, d) in [
+        ("root_joint", params.root_joint),
+        ("joint_defaults", params.joint_defaults),
+    ]
+    .into_iter()
+    .chain(params.joints.iter().map(|(k, v)| (k.as_str(), *v)))
     {
-        if !(d.armature.is_finite() && d.damping.is_finite() && d.armature >= 0.0 && d.damping >= 0.0) {
-            return Err(invalid(params_name, name, "armature and damping must be finite and >= 0"));
+        if !(d.armature.is_finite()
+            && d.damping.is_finite()
+            && d.armature >= 0.0
+            && d.damping >= 0.0)
+        {
+            return Err(invalid(
+                params_name,
+                name,
+                "armature and damping must be finite and >= 0",
+            ));
         }
     }
-    if let Some(name) = params.joints.keys().find(|k| builder.hinges.iter().all(|h| &h.name != *k)) {
-        return Err(invalid(params_name, format!("joints.{name}"), format!("no revolute joint '{name}' in {urdf_name}")));
+    if let Some(name) = params
+        .joints
+        .keys()
+        .find(|k| builder.hinges.iter().all(|h| &h.name != *k))
+    {
+        return Err(invalid(
+            params_name,
+            format!("joints.{name}"),
+            format!("no revolute joint '{name}' in {urdf_name}"),
+        ));
     }
 
     Ok(RobotModel {
@@ -423,7 +490,12 @@ fn build(
 impl Builder<'_> {
     /// Adds URDF link `urdf_link`, whose frame is `pose` in merged link
     /// `target`'s frame, then its subtree depth-first.
-    fn visit(&mut self, urdf_link: usize, target: usize, pose: Isometry3<f64>) -> Result<(), RobotError> {
+    fn visit(
+        &mut self,
+        urdf_link: usize,
+        target: usize,
+        pose: Isometry3<f64>,
+    ) -> Result<(), RobotError> {
         self.visited[urdf_link] = true;
         let ul = &self.robot.links[urdf_link];
         let file = self.urdf_name;
@@ -431,16 +503,28 @@ impl Builder<'_> {
         let ui = &ul.inertial;
         let i = &ui.inertia;
         let field = format!("link '{}' inertial", ul.name);
-        check_finite(file, &field, &[ui.mass.value, i.ixx, i.iyy, i.izz, i.ixy, i.ixz, i.iyz])?;
+        check_finite(
+            file,
+            &field,
+            &[ui.mass.value, i.ixx, i.iyy, i.izz, i.ixy, i.ixz, i.iyz],
+        )?;
         if ui.mass.value < 0.0 || i.ixx < 0.0 || i.iyy < 0.0 || i.izz < 0.0 {
-            return Err(invalid(file, field, "mass and principal moments must be >= 0"));
+            return Err(invalid(
+                file,
+                field,
+                "mass and principal moments must be >= 0",
+            ));
         }
         let local = Inertial {
             mass: ui.mass.value,
             com: Vector3::zeros(),
-            inertia: Matrix3::new(i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz),
+            inertia: Matrix3::new(
+                i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+            ),
         };
-        let merged = self.links[target].inertial.merged(&local, &(pose * pose_of(&ui.origin)));
+        let merged = self.links[target]
+            .inertial
+            .merged(&local, &(pose * pose_of(&ui.origin)));
         self.links[target].inertial = merged;
 
         for (c, col) in ul.collision.iter().enumerate() {
@@ -455,7 +539,11 @@ impl Builder<'_> {
             let child = self.link_index[joint.child.link.as_str()];
             let field = |what: &str| format!("joint '{}' {what}", joint.name);
             let o = &joint.origin;
-            check_finite(file, &field("origin"), &[o.xyz[0], o.xyz[1], o.xyz[2], o.rpy[0], o.rpy[1], o.rpy[2]])?;
+            check_finite(
+                file,
+                &field("origin"),
+                &[o.xyz[0], o.xyz[1], o.xyz[2], o.rpy[0], o.rpy[1], o.rpy[2]],
+            )?;
             let origin = pose * pose_of(o);
             match joint.joint_type {
                 urdf_rs::JointType::Fixed => self.visit(child, target, origin)?,
@@ -467,9 +555,18 @@ impl Builder<'_> {
                     }
                     let (lower, upper) = (joint.limit.lower, joint.limit.upper);
                     if !(lower.is_finite() && upper.is_finite() && lower < upper) {
-                        return Err(invalid(file, field("limit"), format!("need finite lower < upper, got {lower}..{upper}")));
+                        return Err(invalid(
+                            file,
+                            field("limit"),
+                            format!("need finite lower < upper, got {lower}..{upper}"),
+                        ));
                     }
-                    let dynamics = self.params.joints.get(&joint.name).copied().unwrap_or(self.params.joint_defaults);
+                    let dynamics = self
+                        .params
+                        .joints
+                        .get(&joint.name)
+                        .copied()
+                        .unwrap_or(self.params.joint_defaults);
                     self.links.push(Link {
                         name: self.robot.links[child].name.clone(),
                         shapes: Vec::new(),
@@ -522,7 +619,9 @@ fn shape_of(geometry: &urdf_rs::Geometry, pose: &Isometry3<f64>) -> Result<Shape
         urdf_rs::Geometry::Capsule { radius, length } => {
             positive(&[*radius])?;
             if !(length.is_finite() && *length >= 0.0) {
-                return Err(format!("capsule length must be finite and >= 0, got {length}"));
+                return Err(format!(
+                    "capsule length must be finite and >= 0, got {length}"
+                ));
             }
             let half = pose.rotation * Vector3::new(0.0, 0.0, length / 2.0);
             Ok(Shape::Capsule {
@@ -538,6 +637,8 @@ fn shape_of(geometry: &urdf_rs::Geometry, pose: &Isometry3<f64>) -> Result<Shape
                 half_extents: Vector3::from(size.0) / 2.0,
             })
         }
-        other => Err(format!("unsupported geometry {other:?} (sphere, capsule and box are supported)")),
+        other => Err(format!(
+            "unsupported geometry {other:?} (sphere, capsule and box are supported)"
+        )),
     }
 }

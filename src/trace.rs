@@ -31,13 +31,22 @@ pub fn parse_controls(text: &str, name: &str, width: usize) -> Result<Vec<Vec<f6
             continue; // header
         }
         if fields.len() != width {
-            bail!("{name}:{}: expected {width} controls, found {}", line_no + 1, fields.len());
+            bail!(
+                "{name}:{}: expected {width} controls, found {}",
+                line_no + 1,
+                fields.len()
+            );
         }
         let mut row = Vec::with_capacity(width);
         for (col, p) in parsed.into_iter().enumerate() {
             match p {
                 Ok(v) if v.is_finite() => row.push(v),
-                _ => bail!("{name}:{}: column {}: '{}' is not a finite number", line_no + 1, col + 1, fields[col]),
+                _ => bail!(
+                    "{name}:{}: column {}: '{}' is not a finite number",
+                    line_no + 1,
+                    col + 1,
+                    fields[col]
+                ),
             }
         }
         rows.push(row);
@@ -51,7 +60,9 @@ pub fn parse_qpos(text: &str, nq: usize) -> Result<Vec<f64>> {
         .split(',')
         .enumerate()
         .map(|(i, f)| {
-            let v: f64 = f.trim().parse().with_context(|| format!("--init-qpos: value {i} '{}' is not a number", f.trim()))?;
+            let v: f64 = f.trim().parse().with_context(|| {
+                format!("--init-qpos: value {i} '{}' is not a number", f.trim())
+            })?;
             if !v.is_finite() {
                 bail!("--init-qpos: value {i} is not finite");
             }
@@ -59,7 +70,10 @@ pub fn parse_qpos(text: &str, nq: usize) -> Result<Vec<f64>> {
         })
         .collect::<Result<_>>()?;
     if values.len() != nq {
-        bail!("--init-qpos: expected {nq} values (qpos layout), got {}", values.len());
+        bail!(
+            "--init-qpos: expected {nq} values (qpos layout), got {}",
+            values.len()
+        );
     }
     let norm = values[3..7].iter().map(|x| x * x).sum::<f64>().sqrt();
     if norm < 1e-9 {
@@ -71,7 +85,13 @@ pub fn parse_qpos(text: &str, nq: usize) -> Result<Vec<f64>> {
 /// Runs `controls` from `qpos0` (zero velocity) and returns the trace rows
 /// `[t, qpos.., qvel..]`. A physics failure stops the trace with an error
 /// naming the env step.
-pub fn run(model: &RobotModel, config: &PhysicsConfig, base: Base, qpos0: &[f64], controls: &[Vec<f64>]) -> Result<Vec<Vec<f64>>> {
+pub fn run(
+    model: &RobotModel,
+    config: &PhysicsConfig,
+    base: Base,
+    qpos0: &[f64],
+    controls: &[Vec<f64>],
+) -> Result<Vec<Vec<f64>>> {
     let mut world = World::new(model, config, base);
     world.set_state(qpos0, &vec![0.0; model.nv()])?;
     let env_dt = config.timestep * config.frame_skip as f64;
@@ -129,7 +149,8 @@ fn write_number(out: &mut String, v: f64) {
 
 /// Reads a trace CSV (ours or MuJoCo's) into rows of numbers, header skipped.
 pub fn read_csv(path: &Path) -> Result<Vec<Vec<f64>>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut rows = Vec::new();
     for (i, line) in text.lines().enumerate().skip(1) {
         if line.trim().is_empty() {
@@ -149,11 +170,24 @@ pub fn read_csv(path: &Path) -> Result<Vec<Vec<f64>>> {
 /// `path`: a reader never sees half a file, and a failure leaves the old one.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
     use std::io::Write;
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().with_context(|| format!("{} has no file name", path.display()))?;
-    let tmp = dir.join(format!(".{}.tmp{}", name.to_string_lossy(), std::process::id()));
-    let mut f = std::fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
-    f.write_all(bytes).and_then(|_| f.sync_all()).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))?;
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .with_context(|| format!("{} has no file name", path.display()))?;
+    let tmp = dir.join(format!(
+        ".{}.tmp{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let mut f =
+        std::fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+    f.write_all(bytes)
+        .and_then(|_| f.sync_all())
+        .with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path)
+        .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))?;
     Ok(())
 }

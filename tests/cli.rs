@@ -16,7 +16,9 @@ fn temp_dir(name: &str) -> PathBuf {
 }
 
 fn data(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
 }
 
 #[test]
@@ -37,8 +39,13 @@ fn trace_writes_one_row_per_env_step() {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     assert_eq!(header.len(), 1 + 15 + 14);
-    assert_eq!((header[0], header[1], header[15], header[16], header[29]), ("t", "qpos0", "qpos14", "qvel0", "qvel13"));
-    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
+    assert_eq!(
+        (header[0], header[1], header[15], header[16], header[29]),
+        ("t", "qpos0", "qpos14", "qvel0", "qvel13")
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
     assert_eq!(rows.len(), 21, "20 control rows give the start row plus 20");
     assert_eq!(rows[0][0], 0.0);
     assert!((rows[20][0] - 2.0).abs() < 1e-9);
@@ -75,15 +82,31 @@ fn bad_controls_name_the_file_and_line_and_write_nothing() {
     let controls = dir.join("c.csv");
     let out = dir.join("t.csv");
     std::fs::write(&out, "previous contents").unwrap();
-    std::fs::write(&controls, "a,b,c,d,e,f,g,h\n0,0,0,0,0,0,0,0\n0,0,0,zero,0,0,0,0\n").unwrap();
-    let result = shes().args(["trace", "--controls"]).arg(&controls).arg("--out").arg(&out).output().unwrap();
+    std::fs::write(
+        &controls,
+        "a,b,c,d,e,f,g,h\n0,0,0,0,0,0,0,0\n0,0,0,zero,0,0,0,0\n",
+    )
+    .unwrap();
+    let result = shes()
+        .args(["trace", "--controls"])
+        .arg(&controls)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
     assert!(!result.status.success());
     let err = String::from_utf8_lossy(&result.stderr);
     assert!(err.contains("c.csv:3") && err.contains("column 4"), "{err}");
     assert_eq!(std::fs::read_to_string(&out).unwrap(), "previous contents");
 
     std::fs::write(&controls, "0,0,0\n").unwrap();
-    let result = shes().args(["trace", "--controls"]).arg(&controls).arg("--out").arg(&out).output().unwrap();
+    let result = shes()
+        .args(["trace", "--controls"])
+        .arg(&controls)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
     assert!(!result.status.success());
     assert!(String::from_utf8_lossy(&result.stderr).contains("expected 8 controls"));
 
@@ -97,7 +120,13 @@ fn bad_controls_name_the_file_and_line_and_write_nothing() {
     assert!(!result.status.success());
     assert!(String::from_utf8_lossy(&result.stderr).contains("--init-qpos"));
 
-    let result = shes().args(["trace", "--controls"]).arg(dir.join("missing.csv")).arg("--out").arg(&out).output().unwrap();
+    let result = shes()
+        .args(["trace", "--controls"])
+        .arg(dir.join("missing.csv"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
     assert!(!result.status.success());
     assert!(String::from_utf8_lossy(&result.stderr).contains("missing.csv"));
 }
@@ -105,11 +134,17 @@ fn bad_controls_name_the_file_and_line_and_write_nothing() {
 #[test]
 fn bench_physics_prints_json() {
     let result = shes()
-        .args(["bench", "physics", "--json", "--runs", "1", "--steps", "100"])
+        .args([
+            "bench", "physics", "--json", "--runs", "1", "--steps", "100",
+        ])
         .env("SHES_NO_MUJOCO", "1")
         .output()
         .unwrap();
-    assert!(result.status.success(), "{}", String::from_utf8_lossy(&result.stderr));
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&result.stdout).expect("one JSON object");
     assert!(v["physics_env_steps_per_s"].as_f64().unwrap() > 0.0);
 }

@@ -13,7 +13,12 @@ fn ant() -> RobotModel {
 fn standing(model: &RobotModel, z: f64) -> Vec<f64> {
     let mut q = model.reference_qpos();
     q[2] = z;
-    for (name, angle) in [("ankle_1", 0.8726646), ("ankle_2", -0.8726646), ("ankle_3", -0.8726646), ("ankle_4", 0.8726646)] {
+    for (name, angle) in [
+        ("ankle_1", 0.8726646),
+        ("ankle_2", -0.8726646),
+        ("ankle_3", -0.8726646),
+        ("ankle_4", 0.8726646),
+    ] {
         q[7 + model.hinge_index(name).expect("ankle")] = angle;
     }
     q
@@ -25,7 +30,9 @@ fn free_fall_follows_the_closed_form() {
     let config = PhysicsConfig::default();
     let mut world = World::new(&model, &config, Base::Free);
     let z0 = 5.0;
-    world.set_state(&standing(&model, z0), &vec![0.0; model.nv()]).unwrap();
+    world
+        .set_state(&standing(&model, z0), &vec![0.0; model.nv()])
+        .unwrap();
     let (g, dt) = (-config.gravity, config.timestep);
     // 8 env steps = 0.8 s = 40 physics steps: the feet stay well above the floor.
     for k in 1..=8 {
@@ -36,15 +43,27 @@ fn free_fall_follows_the_closed_form() {
         // Semi-implicit Euler: v_n = -g n dt, z_n = z0 - g dt^2 n (n + 1) / 2.
         let z_discrete = z0 - g * dt * dt * n * (n + 1.0) / 2.0;
         let z_exact = z0 - g * t * t / 2.0;
-        assert!((s.qpos[2] - z_discrete).abs() < 2e-4, "t {t}: z {} vs {z_discrete}", s.qpos[2]);
-        assert!((s.qvel[2] + g * t).abs() < 2e-4, "t {t}: vz {} vs {}", s.qvel[2], -g * t);
+        assert!(
+            (s.qpos[2] - z_discrete).abs() < 2e-4,
+            "t {t}: z {} vs {z_discrete}",
+            s.qpos[2]
+        );
+        assert!(
+            (s.qvel[2] + g * t).abs() < 2e-4,
+            "t {t}: vz {} vs {}",
+            s.qvel[2],
+            -g * t
+        );
         // ... which is the closed form up to the method's O(dt) lag, g dt t / 2.
         assert!((s.qpos[2] - z_exact).abs() <= g * dt * t / 2.0 + 2e-4);
         // Nothing else moves.
         assert!(s.qpos[0].abs() < 1e-6 && s.qpos[1].abs() < 1e-6);
         assert!((s.qpos[3] - 1.0).abs() < 1e-6);
         for j in 7..15 {
-            assert!((s.qpos[j] - standing(&model, z0)[j]).abs() < 1e-4, "joint {j} moved in free fall");
+            assert!(
+                (s.qpos[j] - standing(&model, z0)[j]).abs() < 1e-4,
+                "joint {j} moved in free fall"
+            );
         }
     }
 }
@@ -52,7 +71,9 @@ fn free_fall_follows_the_closed_form() {
 fn run_random(model: &RobotModel, steps: usize) -> (u64, Vec<f64>) {
     let config = PhysicsConfig::default();
     let mut world = World::new(model, &config, Base::Free);
-    world.set_state(&standing(model, 0.55), &vec![0.0; model.nv()]).unwrap();
+    world
+        .set_state(&standing(model, 0.55), &vec![0.0; model.nv()])
+        .unwrap();
     for c in random_controls(model, steps, 7) {
         world.step(&c).unwrap();
     }
@@ -67,7 +88,10 @@ fn same_inputs_give_bit_identical_states() {
     let (b, _) = run_random(&model, 200);
     assert_eq!(a, b, "two runs in one process differ");
     // The ant moved: the hash is of a real trajectory.
-    assert!(qa[0].abs() + qa[1].abs() > 0.05, "random controls should move the torso: {qa:?}");
+    assert!(
+        qa[0].abs() + qa[1].abs() > 0.05,
+        "random controls should move the torso: {qa:?}"
+    );
 }
 
 /// Pins the exact bits of a 200-step random-control trajectory, so a change
@@ -77,7 +101,10 @@ fn same_inputs_give_bit_identical_states() {
 #[test]
 fn trajectory_matches_golden_hash() {
     let (hash, _) = run_random(&ant(), 200);
-    assert_eq!(hash, GOLDEN_RANDOM_200, "physics bits changed: new hash {hash:#018x}");
+    assert_eq!(
+        hash, GOLDEN_RANDOM_200,
+        "physics bits changed: new hash {hash:#018x}"
+    );
 }
 
 const GOLDEN_RANDOM_200: u64 = 0xa88c_87fd_6c6b_9ec2;
@@ -86,7 +113,9 @@ const GOLDEN_RANDOM_200: u64 = 0xa88c_87fd_6c6b_9ec2;
 fn robot_stays_on_the_floor_under_random_controls() {
     let model = ant();
     let mut world = World::new(&model, &PhysicsConfig::default(), Base::Free);
-    world.set_state(&standing(&model, 0.55), &vec![0.0; model.nv()]).unwrap();
+    world
+        .set_state(&standing(&model, 0.55), &vec![0.0; model.nv()])
+        .unwrap();
     let mut lowest = f64::INFINITY;
     for c in random_controls(&model, 500, 3) {
         world.step(&c).unwrap();
@@ -111,14 +140,22 @@ fn fixed_base_keeps_the_root_welded() {
     let s = world.state();
     assert_eq!(&s.qpos[..7], &[0.0, 0.0, 1.5, 1.0, 0.0, 0.0, 0.0][..]);
     assert_eq!(&s.qvel[..6], &[0.0; 6][..]);
-    assert!(s.qpos[7..].iter().zip(&q0[7..]).any(|(a, b)| (a - b).abs() > 0.05), "the legs should move");
+    assert!(
+        s.qpos[7..]
+            .iter()
+            .zip(&q0[7..])
+            .any(|(a, b)| (a - b).abs() > 0.05),
+        "the legs should move"
+    );
 }
 
 #[test]
 fn joint_limits_hold_under_full_torque() {
     let model = ant();
     let mut world = World::new(&model, &PhysicsConfig::default(), Base::Fixed);
-    world.set_state(&standing(&model, 1.5), &vec![0.0; model.nv()]).unwrap();
+    world
+        .set_state(&standing(&model, 1.5), &vec![0.0; model.nv()])
+        .unwrap();
     for sign in [1.0, -1.0] {
         for _ in 0..20 {
             world.step(&[30.0 * sign; 8]).unwrap();
@@ -127,7 +164,13 @@ fn joint_limits_hold_under_full_torque() {
         for (i, h) in model.hinges.iter().enumerate() {
             let q = s.qpos[7 + i];
             // Hard limits: a small overshoot under 30 N m, no more.
-            assert!(q > h.lower - 0.05 && q < h.upper + 0.05, "{} at {q} outside {}..{}", h.name, h.lower, h.upper);
+            assert!(
+                q > h.lower - 0.05 && q < h.upper + 0.05,
+                "{} at {q} outside {}..{}",
+                h.name,
+                h.lower,
+                h.upper
+            );
         }
     }
 }
@@ -137,7 +180,9 @@ fn controls_are_clamped_to_their_range() {
     let model = ant();
     let run = |value: f64| {
         let mut world = World::new(&model, &PhysicsConfig::default(), Base::Fixed);
-        world.set_state(&standing(&model, 1.5), &vec![0.0; model.nv()]).unwrap();
+        world
+            .set_state(&standing(&model, 1.5), &vec![0.0; model.nv()])
+            .unwrap();
         world.step(&[value; 8]).unwrap();
         world.state().bits_hash()
     };
@@ -149,9 +194,19 @@ fn controls_are_clamped_to_their_range() {
 fn bad_lengths_are_errors_not_panics() {
     let model = ant();
     let mut world = World::new(&model, &PhysicsConfig::default(), Base::Free);
-    assert_eq!(world.step(&[0.0; 7]), Err(PhysicsError::BadLength { expected: 8, got: 7 }));
+    assert_eq!(
+        world.step(&[0.0; 7]),
+        Err(PhysicsError::BadLength {
+            expected: 8,
+            got: 7
+        })
+    );
     assert!(world.set_state(&[0.0; 14], &[0.0; 14]).is_err());
-    assert!(world.set_state(&model.reference_qpos(), &[0.0; 13]).is_err());
+    assert!(
+        world
+            .set_state(&model.reference_qpos(), &[0.0; 13])
+            .is_err()
+    );
 }
 
 #[test]
@@ -161,5 +216,8 @@ fn a_blow_up_is_reported() {
     let mut qvel = vec![0.0; model.nv()];
     qvel[0] = 1.0e5; // far beyond any physical speed
     world.set_state(&model.reference_qpos(), &qvel).unwrap();
-    assert!(matches!(world.step(&[0.0; 8]), Err(PhysicsError::Diverged { .. }) | Err(PhysicsError::NonFinite { .. })));
+    assert!(matches!(
+        world.step(&[0.0; 8]),
+        Err(PhysicsError::Diverged { .. }) | Err(PhysicsError::NonFinite { .. })
+    ));
 }

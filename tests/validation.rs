@@ -10,11 +10,14 @@
 //!
 //! Tolerances and why they are what they are:
 //! - fixed base, joint-angle RMS over 2 s: aim 0.02 rad.
-//! - settling, torso height at 2 s: MuJoCo's soft friction lets a loaded
-//!   foot creep outwards, so its torso sinks slowly all along; Rapier's
-//!   friction is hard. See [`SETTLE_TOLERANCE`].
-//! - trot, forward displacement at 10 s: within 10% of MuJoCo RK4, and
-//!   upright; MuJoCo's own Euler and RK4 differ by 7% on this gait.
+//! - settling, torso height at 1 s and 2 s: within 0.03 m. MuJoCo's soft
+//!   friction lets a loaded foot creep outwards, so its torso sinks slowly
+//!   all along; Rapier's friction is hard, so `physics` emulates the creep.
+//! - trot, forward displacement at 10 s: within 10%, and upright. The gait
+//!   was chosen (tools/README.md) as one on which MuJoCo's RK4 and Euler, and
+//!   runs from ankles perturbed by ±0.002 rad, agree within 3%.
+//!
+//! Each comparison is made against both MuJoCo integrators.
 
 use std::path::{Path, PathBuf};
 
@@ -23,7 +26,9 @@ use shes::robot::RobotModel;
 use shes::trace;
 
 fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
 }
 
 fn start_qpos(model: &RobotModel, base: Base) -> Vec<f64> {
@@ -39,9 +44,18 @@ fn start_qpos(model: &RobotModel, base: Base) -> Vec<f64> {
 fn traces(case: &str, base: Base, integrator: &str) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
     let model = RobotModel::ant().expect("built-in ant");
     let text = std::fs::read_to_string(data(&format!("{case}.controls.csv"))).expect("controls");
-    let controls = trace::parse_controls(&text, case, model.actuators.len()).expect("controls parse");
-    let ours = trace::run(&model, &PhysicsConfig::default(), base, &start_qpos(&model, base), &controls).expect("trace runs");
-    let theirs = trace::read_csv(&data(&format!("{case}.mujoco_{integrator}.csv"))).expect("reference");
+    let controls =
+        trace::parse_controls(&text, case, model.actuators.len()).expect("controls parse");
+    let ours = trace::run(
+        &model,
+        &PhysicsConfig::default(),
+        base,
+        &start_qpos(&model, base),
+        &controls,
+    )
+    .expect("trace runs");
+    let theirs =
+        trace::read_csv(&data(&format!("{case}.mujoco_{integrator}.csv"))).expect("reference");
     assert_eq!(ours.len(), theirs.len(), "{case}: row counts");
     (ours, theirs)
 }
@@ -70,7 +84,9 @@ fn fixed_base_joint_angles_follow_mujoco() {
             }
         }
         let rms = (sum / n as f64).sqrt();
-        println!("fixed-base sine vs MuJoCo {integrator}: joint-angle RMS over 2 s = {rms:.2e} rad");
+        println!(
+            "fixed-base sine vs MuJoCo {integrator}: joint-angle RMS over 2 s = {rms:.2e} rad"
+        );
         assert!(rms <= 0.02, "joint RMS {rms} rad > 0.02 vs {integrator}");
         // The root must not move at all.
         for row in &ours {
@@ -79,28 +95,80 @@ fn fixed_base_joint_angles_follow_mujoco() {
     }
 }
 
-/// See the module docs: the measured gap comes from MuJoCo's friction creep.
+/// The aim. Met only with the friction-creep emulation
+/// ([`PhysicsConfig::friction_creep`]); without it the gap at 2 s is 0.076 m.
 const SETTLE_TOLERANCE: f64 = 0.03;
 
 #[test]
 fn settling_height_matches_mujoco() {
-    let (ours, theirs) = traces("settle", Base::Free, "rk4");
-    let (z_ours, z_theirs) = (ours.last().unwrap()[qpos(2)], theirs.last().unwrap()[qpos(2)]);
-    println!("settle: torso z at 2 s ours {z_ours:.4} MuJoCo RK4 {z_theirs:.4} (gap {:.4})", (z_ours - z_theirs).abs());
-    assert!((z_ours - z_theirs).abs() <= SETTLE_TOLERANCE);
+    for integrator in ["rk4", "euler"] {
+        let (ours, theirs) = traces("settle", Base::Free, integrator);
+        for (row, t) in [(10, "1 s"), (20, "2 s")] {
+            let (z_ours, z_theirs) = (ours[row][qpos(2)], theirs[row][qpos(2)]);
+            let gap = (z_ours - z_theirs).abs();
+            println!(
+                "settle vs MuJoCo {integrator}: torso z at {t} ours {z_ours:.4} MuJoCo {z_theirs:.4} (gap {gap:.4})"
+            );
+            assert!(
+                gap <= SETTLE_TOLERANCE,
+                "settling height off by {gap} at {t} vs {integrator}"
+            );
+        }
+    }
 }
 
 #[test]
 fn trot_displacement_matches_mujoco() {
-    let (ours, theirs) = traces("trot", Base::Free, "rk4");
-    let (a, b) = (ours.last().unwrap(), theirs.last().unwrap());
-    let dx_ours = a[qpos(0)] - ours[0][qpos(0)];
-    let dx_theirs = b[qpos(0)] - theirs[0][qpos(0)];
-    let rel = (dx_ours - dx_theirs).abs() / dx_theirs.abs();
-    println!("trot: x at 10 s ours {dx_ours:.3} m, MuJoCo RK4 {dx_theirs:.3} m ({:+.1}%), y ours {:.3} MuJoCo {:.3}", 100.0 * (dx_ours - dx_theirs) / dx_theirs, a[qpos(1)], b[qpos(1)]);
-    assert!(dx_theirs > 2.0, "the reference gait must walk");
-    assert!(rel <= 0.10, "trot displacement off by {:.1}%", 100.0 * rel);
-    let min_up = ours.iter().map(|r| upright(r)).fold(f64::INFINITY, f64::min);
-    println!("trot: lowest torso uprightness (cos tilt) {min_up:.3}");
-    assert!(min_up > 0.9, "the ant must stay upright");
+    for integrator in ["rk4", "euler"] {
+        let (ours, theirs) = traces("trot", Base::Free, integrator);
+        let (a, b) = (ours.last().unwrap(), theirs.last().unwrap());
+        let dx_ours = a[qpos(0)] - ours[0][qpos(0)];
+        let dx_theirs = b[qpos(0)] - theirs[0][qpos(0)];
+        let rel = (dx_ours - dx_theirs) / dx_theirs;
+        println!(
+            "trot vs MuJoCo {integrator}: x at 10 s ours {dx_ours:.3} m, MuJoCo {dx_theirs:.3} m ({:+.1}%); y ours {:.3} MuJoCo {:.3}",
+            100.0 * rel,
+            a[qpos(1)],
+            b[qpos(1)]
+        );
+        assert!(dx_theirs > 2.0, "the reference gait must walk");
+        assert!(
+            rel.abs() <= 0.10,
+            "trot displacement off by {:.1}% vs {integrator}",
+            100.0 * rel
+        );
+        let min_up = ours
+            .iter()
+            .map(|r| upright(r))
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            min_up > 0.9,
+            "the ant must stay upright (lowest cos tilt {min_up})"
+        );
+    }
+}
+
+/// Pins why the settling test passes: without the friction-creep emulation
+/// Rapier's exact friction holds the feet and the torso stays high.
+#[test]
+fn creep_emulation_is_what_closes_the_settling_gap() {
+    let model = RobotModel::ant().expect("built-in ant");
+    let text = std::fs::read_to_string(data("settle.controls.csv")).expect("controls");
+    let controls = trace::parse_controls(&text, "settle", 8).expect("controls parse");
+    let config = PhysicsConfig {
+        friction_creep: 0.0,
+        ..PhysicsConfig::default()
+    };
+    let ours = trace::run(
+        &model,
+        &config,
+        Base::Free,
+        &start_qpos(&model, Base::Free),
+        &controls,
+    )
+    .expect("runs");
+    let theirs = trace::read_csv(&data("settle.mujoco_rk4.csv")).expect("reference");
+    let gap = (ours[20][qpos(2)] - theirs[20][qpos(2)]).abs();
+    println!("settle without creep: gap at 2 s {gap:.4} m");
+    assert!(gap > SETTLE_TOLERANCE);
 }
