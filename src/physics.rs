@@ -18,6 +18,9 @@
 //! | 3..6    | root angular velocity in the root's own frame (rad/s)|
 //! | 6..     | hinge rates (rad/s), hinge order                     |
 //!
+//! (The root's linear velocity is that of its centre of mass, which for the
+//! Ant is the torso's origin, as MuJoCo's free joint reports.)
+//!
 //! For the Ant the hinge order is hip_1, ankle_1, hip_2, ankle_2, hip_3,
 //! ankle_3, hip_4, ankle_4 (qpos 7..15, qvel 6..14); the controls are in the
 //! actuator order of `robots/ant.toml`: hip_4, ankle_4, hip_1, ankle_1, hip_2,
@@ -94,6 +97,50 @@ impl Default for PhysicsConfig {
             divergence_speed: 1.0e3,
         }
     }
+}
+
+impl PhysicsConfig {
+    /// Checks every field; the error names the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |field: &'static str, message: &str| {
+            Err(ConfigError {
+                field,
+                message: message.to_string(),
+            })
+        };
+        let positive = [
+            ("timestep", self.timestep),
+            ("contact_frequency", self.contact_frequency),
+            ("contact_damping_ratio", self.contact_damping_ratio),
+            ("divergence_speed", self.divergence_speed),
+        ];
+        for (field, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(field, "must be a finite number > 0");
+            }
+        }
+        if !(self.friction_creep.is_finite() && self.friction_creep >= 0.0) {
+            return bad("friction_creep", "must be a finite number >= 0");
+        }
+        if !self.gravity.is_finite() {
+            return bad("gravity", "must be finite");
+        }
+        if self.frame_skip == 0 {
+            return bad("frame_skip", "must be at least 1");
+        }
+        if self.solver_iterations == 0 {
+            return bad("solver_iterations", "must be at least 1");
+        }
+        Ok(())
+    }
+}
+
+/// A [`PhysicsConfig`] field with a value out of range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("physics config: {field}: {message}")]
+pub struct ConfigError {
+    pub field: &'static str,
+    pub message: String,
 }
 
 /// Whether the root moves freely (the normal case) or is welded in place.
@@ -215,14 +262,17 @@ fn x_onto(axis: Vector) -> Rotation {
 impl World {
     /// Builds the robot over a floor plane at z = 0, at the model's start pose
     /// with its hinges at 0. Use [`World::set_state`] for any other start.
+    /// `config` must pass [`PhysicsConfig::validate`] (checked in debug
+    /// builds); a config from a file is validated where it is read.
     pub fn new(model: &RobotModel, config: &PhysicsConfig, base: Base) -> World {
+        debug_assert_eq!(config.validate(), Ok(()));
         let mut physics = PhysicsWorld {
             gravity: Vector::new(0.0, 0.0, config.gravity as f32),
             ..PhysicsWorld::default()
         };
         let p = &mut physics.integration_parameters;
         p.dt = config.timestep as f32;
-        p.num_solver_iterations = config.solver_iterations.max(1);
+        p.num_solver_iterations = config.solver_iterations;
         // MuJoCo's condim 3 has sliding friction only: Coulomb per contact
         // point, not Rapier's default manifold friction with a twist term.
         p.max_ccd_substeps = 0;
@@ -414,7 +464,7 @@ impl World {
             hinge_torque: vec![0.0; hinges.len()],
             hinges,
             motors,
-            frame_skip: config.frame_skip.max(1),
+            frame_skip: config.frame_skip,
             divergence_speed: config.divergence_speed,
             physics_steps: 0,
             nq: model.nq(),
@@ -628,5 +678,75 @@ impl World {
         self.write_qpos(&mut qpos);
         self.write_qvel(&mut qvel);
         State { qpos, qvel }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_config_is_valid_and_bad_fields_are_named() {
+        assert_eq!(PhysicsConfig::default().validate(), Ok(()));
+        let bad = |c: PhysicsConfig| c.validate().unwrap_err().field;
+        let d = PhysicsConfig::default;
+        assert_eq!(
+            bad(PhysicsConfig {
+                timestep: 0.0,
+                ..d()
+            }),
+            "timestep"
+        );
+        assert_eq!(
+            bad(PhysicsConfig {
+                timestep: f64::NAN,
+                ..d()
+            }),
+            "timestep"
+        );
+        assert_eq!(
+            bad(PhysicsConfig {
+                frame_skip: 0,
+                ..d()
+            }),
+            "frame_skip"
+        );
+        assert_eq!(
+            bad(PhysicsConfig {
+                solver_iterations: 0,
+                ..d()
+            }),
+            "solver_iterations"
+        );
+        assert_eq!(
+            bad(PhysicsConfig {
+                friction_creep: -1.0,
+                ..d()
+            }),
+            "friction_creep"
+        );
+        assert_eq!(
+            bad(PhysicsConfig {
+                gravity: f64::INFINITY,
+                ..d()
+            }),
+            "gravity"
+        );
+    }
+
+    #[test]
+    fn config_reads_from_toml_and_rejects_unknown_keys() {
+        let c: PhysicsConfig = toml::from_str("solver_iterations = 2").unwrap();
+        assert_eq!(
+            c,
+            PhysicsConfig {
+                solver_iterations: 2,
+                ..PhysicsConfig::default()
+            }
+        );
+        let err = toml::from_str::<PhysicsConfig>("solver_iterationz = 2")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("solver_iterationz"), "{err}");
     }
 }

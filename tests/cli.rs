@@ -54,6 +54,29 @@ fn trace_writes_one_row_per_env_step() {
     assert!(rows[20][3] > 0.3 && rows[20][3] < 0.55);
 }
 
+/// Same inputs, two processes: byte-identical traces.
+#[test]
+fn trace_is_identical_across_processes() {
+    let dir = temp_dir("twice");
+    let q = std::fs::read_to_string(data("start_qpos.txt")).unwrap();
+    let run = |name: &str| {
+        let out = dir.join(name);
+        let status = shes()
+            .args(["trace", "--controls"])
+            .arg(data("trot.controls.csv"))
+            .arg("--out")
+            .arg(&out)
+            .args(["--init-qpos", q.trim()])
+            .status()
+            .unwrap();
+        assert!(status.success());
+        std::fs::read(&out).unwrap()
+    };
+    let (a, b) = (run("a.csv"), run("b.csv"));
+    assert_eq!(a.len(), b.len());
+    assert!(a == b, "two processes wrote different traces");
+}
+
 #[test]
 fn trace_with_fixed_base_holds_the_root() {
     let dir = temp_dir("fixed");
