@@ -185,10 +185,15 @@ impl State {
     }
 }
 
-/// Emulates MuJoCo's soft friction: each contact's target slip velocity is
-/// set against the friction force it carried at the previous physics step.
+/// Emulates MuJoCo's soft friction. MuJoCo regularises its friction
+/// constraints, so a contact under a steady friction force f slides at a
+/// speed about proportional to f; Rapier's friction sticks exactly. This hook
+/// gives each contact a target slip velocity of `friction_creep` × the
+/// friction force it carried at the previous solver substep, in the direction
+/// that force resists. (The sign is pinned by the settling test: the other
+/// one holds the feet harder instead of letting them creep.)
 struct FrictionCreep {
-    /// m/s per N, divided by the physics step (impulses are N s).
+    /// m/s per N divided by the substep (the stored impulses are N s).
     slip_per_impulse: f32,
 }
 
@@ -259,6 +264,73 @@ fn x_onto(axis: Vector) -> Rotation {
     Rotation::from_rotation_arc(Vector::X, axis)
 }
 
+/// Rapier's stepping parameters for `config`.
+fn integration_parameters(config: &PhysicsConfig) -> IntegrationParameters {
+    let softness = SpringCoefficients::new(
+        config.contact_frequency as f32,
+        config.contact_damping_ratio as f32,
+    );
+    IntegrationParameters {
+        dt: config.timestep as f32,
+        num_solver_iterations: config.solver_iterations,
+        // No CCD: the robot is slow next to its size.
+        max_ccd_substeps: 0,
+        contact_softness: softness,
+        static_contact_softness: softness,
+        // MuJoCo's condim 3 has sliding friction only: Coulomb per contact
+        // point, not Rapier's default manifold friction with a twist term.
+        friction_model: FrictionModel::Coulomb,
+        ..IntegrationParameters::default()
+    }
+}
+
+/// Mass properties of a link's inertial, for Rapier.
+fn mass_properties(inertial: &crate::robot::Inertial) -> MassProperties {
+    let i = inertial.inertia.map(|x| x as f32);
+    let columns = [i.column(0), i.column(1), i.column(2)];
+    let matrix = Matrix::from_cols(
+        Vector::new(columns[0][0], columns[0][1], columns[0][2]),
+        Vector::new(columns[1][0], columns[1][1], columns[1][2]),
+        Vector::new(columns[2][0], columns[2][1], columns[2][2]),
+    );
+    MassProperties::with_inertia_matrix(vec3(&inertial.com), inertial.mass as f32, matrix)
+}
+
+/// A collider builder for one robot shape, in its link's frame.
+fn shape_collider(shape: &Shape) -> ColliderBuilder {
+    match shape {
+        Shape::Sphere { center, radius } => {
+            ColliderBuilder::ball(*radius as f32).translation(vec3(center))
+        }
+        Shape::Capsule { a, b, radius } => {
+            ColliderBuilder::capsule_from_endpoints(vec3(a), vec3(b), *radius as f32)
+        }
+        Shape::Box { pose, half_extents } => {
+            let h = vec3(half_extents);
+            ColliderBuilder::cuboid(h.x, h.y, h.z).position(Pose::from_parts(
+                vec3(&pose.translation.vector),
+                rot3(&pose.rotation),
+            ))
+        }
+    }
+}
+
+/// A hinge as a Rapier multibody joint: its local x axis is the hinge axis,
+/// so the joint's angular coordinate 0 (`AngX`) is the hinge angle.
+fn hinge_joint(h: &crate::robot::Hinge) -> GenericJoint {
+    let onto_axis = x_onto(vec3(&h.axis));
+    let frame1 = Pose::from_parts(
+        vec3(&h.origin.translation.vector),
+        rot3(&h.origin.rotation) * onto_axis,
+    );
+    GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+        .local_frame1(frame1)
+        .local_frame2(Pose::from_rotation(onto_axis))
+        .limits(JointAxis::AngX, [h.lower as f32, h.upper as f32])
+        .contacts_enabled(false)
+        .build()
+}
+
 impl World {
     /// Builds the robot over a floor plane at z = 0, at the model's start pose
     /// with its hinges at 0. Use [`World::set_state`] for any other start.
@@ -268,24 +340,12 @@ impl World {
         debug_assert_eq!(config.validate(), Ok(()));
         let mut physics = PhysicsWorld {
             gravity: Vector::new(0.0, 0.0, config.gravity as f32),
+            integration_parameters: integration_parameters(config),
             ..PhysicsWorld::default()
         };
-        let p = &mut physics.integration_parameters;
-        p.dt = config.timestep as f32;
-        p.num_solver_iterations = config.solver_iterations;
-        // MuJoCo's condim 3 has sliding friction only: Coulomb per contact
-        // point, not Rapier's default manifold friction with a twist term.
-        p.max_ccd_substeps = 0;
-        let softness = SpringCoefficients::new(
-            config.contact_frequency as f32,
-            config.contact_damping_ratio as f32,
-        );
-        p.contact_softness = softness;
-        p.static_contact_softness = softness;
-        p.friction_model = FrictionModel::Coulomb;
         let creep = FrictionCreep {
             // Impulses are per solver substep: timestep / iterations.
-            slip_per_impulse: (config.friction_creep * p.num_solver_iterations as f64
+            slip_per_impulse: (config.friction_creep * config.solver_iterations as f64
                 / config.timestep) as f32,
         };
         let hooks = if config.friction_creep > 0.0 {
@@ -293,9 +353,9 @@ impl World {
         } else {
             ActiveHooks::empty()
         };
-
         let skin = model.contact.margin as f32;
         let friction = model.contact.friction as f32;
+
         let floor = ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(Vector::Z))
             .friction(friction)
             .contact_skin(skin)
@@ -307,7 +367,8 @@ impl World {
             .build();
         physics.colliders.insert(floor);
 
-        // Link poses at the start configuration (hinges at 0).
+        // Link poses at the start configuration (hinges at 0); a hinge's
+        // parent always comes before its child.
         let mut link_pose = vec![nalgebra::Isometry3::identity(); model.links.len()];
         link_pose[0] = nalgebra::Isometry3::translation(
             model.start_position.x,
@@ -319,58 +380,26 @@ impl World {
         }
 
         let mut links = Vec::with_capacity(model.links.len());
-        for (i, link) in model.links.iter().enumerate() {
+        for (i, (link, pose)) in model.links.iter().zip(&link_pose).enumerate() {
             let body_type = if i == 0 && base == Base::Fixed {
                 RigidBodyType::Fixed
             } else {
                 RigidBodyType::Dynamic
             };
-            let pose = Pose::from_parts(
-                vec3(&link_pose[i].translation.vector),
-                rot3(&link_pose[i].rotation),
-            );
-            let inertia = link.inertial.inertia.map(|x| x as f32);
-            let mprops = MassProperties::with_inertia_matrix(
-                vec3(&link.inertial.com),
-                link.inertial.mass as f32,
-                Matrix::from_cols_array(&[
-                    inertia[(0, 0)],
-                    inertia[(1, 0)],
-                    inertia[(2, 0)],
-                    inertia[(0, 1)],
-                    inertia[(1, 1)],
-                    inertia[(2, 1)],
-                    inertia[(0, 2)],
-                    inertia[(1, 2)],
-                    inertia[(2, 2)],
-                ]),
-            );
             let body = RigidBodyBuilder::new(body_type)
-                .pose(pose)
-                .additional_mass_properties(mprops)
+                .pose(Pose::from_parts(
+                    vec3(&pose.translation.vector),
+                    rot3(&pose.rotation),
+                ))
+                .additional_mass_properties(mass_properties(&link.inertial))
                 .can_sleep(false)
                 .ccd_enabled(false)
                 .build();
             let handle = physics.bodies.insert(body);
             for shape in &link.shapes {
-                let builder = match shape {
-                    Shape::Sphere { center, radius } => {
-                        ColliderBuilder::ball(*radius as f32).translation(vec3(center))
-                    }
-                    Shape::Capsule { a, b, radius } => {
-                        ColliderBuilder::capsule_from_endpoints(vec3(a), vec3(b), *radius as f32)
-                    }
-                    Shape::Box { pose, half_extents } => {
-                        let h = vec3(half_extents);
-                        ColliderBuilder::cuboid(h.x, h.y, h.z).position(Pose::from_parts(
-                            vec3(&pose.translation.vector),
-                            rot3(&pose.rotation),
-                        ))
-                    }
-                };
-                let collider = builder
+                let collider = shape_collider(shape)
                     .active_hooks(hooks)
-                    .density(0.0)
+                    .density(0.0) // the link's mass comes from its inertial
                     .friction(friction)
                     .contact_skin(skin)
                     .collision_groups(InteractionGroups::new(
@@ -387,21 +416,9 @@ impl World {
         }
 
         for h in &model.hinges {
-            let axis = vec3(&h.axis);
-            let frame1 = Pose::from_parts(
-                vec3(&h.origin.translation.vector),
-                rot3(&h.origin.rotation) * x_onto(axis),
-            );
-            let frame2 = Pose::from_rotation(x_onto(axis));
-            let joint = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
-                .local_frame1(frame1)
-                .local_frame2(frame2)
-                .limits(JointAxis::AngX, [h.lower as f32, h.upper as f32])
-                .contacts_enabled(false)
-                .build();
             physics
                 .multibody_joints
-                .insert(links[h.parent], links[h.child], joint, true)
+                .insert(links[h.parent], links[h.child], hinge_joint(h), true)
                 .expect("a URDF tree gives a valid multibody");
         }
 
@@ -411,27 +428,31 @@ impl World {
             .rigid_body_link(root)
             .expect("the root belongs to the multibody")
             .multibody;
+        let link_ids: Vec<usize> = model
+            .hinges
+            .iter()
+            .map(|h| {
+                physics
+                    .multibody_joints
+                    .rigid_body_link(links[h.child])
+                    .expect("linked")
+                    .id
+            })
+            .collect();
         let mb = physics
             .multibody_joints
             .get_multibody_mut(multibody)
             .expect("just built");
         mb.forward_kinematics(&physics.bodies, true);
+        // Rapier gives a free root 0.1 angular damping by default; MuJoCo's
+        // free joint has the model's (0 for the Ant).
         let root_dofs = if base == Base::Free { 6 } else { 0 };
         for dof in 0..root_dofs {
             mb.damping_mut()[dof] = model.root_damping as f32;
             mb.armature_mut()[dof] = model.root_armature as f32;
         }
         let mut hinges = Vec::with_capacity(model.hinges.len());
-        for h in &model.hinges {
-            let link_id = physics
-                .multibody_joints
-                .rigid_body_link(links[h.child])
-                .expect("linked")
-                .id;
-            let mb = physics
-                .multibody_joints
-                .get_multibody_mut(multibody)
-                .expect("built");
+        for (h, &link_id) in model.hinges.iter().zip(&link_ids) {
             let dof = mb.link(link_id).expect("linked").assembly_id();
             mb.damping_mut()[dof] = h.damping as f32;
             mb.armature_mut()[dof] = h.armature as f32;
