@@ -6,11 +6,19 @@
 //!   `qpos`/`qvel` conventions;
 //! - [`trace`]: open-loop control files in, state traces out (the validation
 //!   path against MuJoCo);
+//! - [`policy`]: the tanh MLP over a flat parameter vector and the running
+//!   observation normalisation;
+//! - [`es`]: Scalable Evolution Strategies: noise table, ranks, Adam, the
+//!   strategy (ask/tell), parallel evaluation, checkpoints;
+//! - [`toy`]: small problems to test the optimiser on;
 //! - [`bench`]: throughput measurements;
 //! - [`cli`]: the `shes` command.
 
 pub mod bench;
 pub mod cli;
+pub mod es;
 pub mod physics;
+pub mod policy;
 pub mod robot;
+pub mod toy;
 pub mod trace;

@@ -1,0 +1,244 @@
+//! Checkpoints: the resolved config plus the whole state, in a compact
+//! binary format, written atomically.
+//!
+//! Layout (little-endian): magic `SHESCKPT`, format version (u32), then
+//! length-prefixed sections: the config as TOML text, θ, Adam's m and v
+//! (f32 arrays), Adam's t, the observation sums, sums of squares (f64 arrays)
+//! and count, generation, env steps, failed rollouts (u64), and last an
+//! FNV-1a 64 checksum of everything before it. The bytes depend only on the
+//! config and the state, never on the clock or the thread count.
+//!
+//! Writing goes to a temporary file beside the target, fsynced, then renamed
+//! over it: a kill at any moment leaves either the old or the new file whole.
+
+use std::path::Path;
+
+use super::adam::AdamState;
+use super::strategy::EsState;
+use crate::policy::ObsStats;
+
+const MAGIC: &[u8; 8] = b"SHESCKPT";
+/// Bump on any change of layout.
+pub const VERSION: u32 = 1;
+
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    #[error("{path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("{path}: not a shes checkpoint (bad magic bytes)")]
+    NotACheckpoint { path: String },
+    #[error("{path}: checkpoint format version {found}, this build reads version {VERSION}")]
+    Version { path: String, found: u32 },
+    #[error("{path}: truncated while reading {field}")]
+    Truncated { path: String, field: &'static str },
+    #[error("{path}: corrupt (checksum mismatch)")]
+    Corrupt { path: String },
+    #[error("{path}: {field}: {message}")]
+    Invalid { path: String, field: &'static str, message: String },
+}
+
+/// FNV-1a, 64 bits: a cheap, portable checksum.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// Appends little-endian values.
+#[derive(Default)]
+pub struct Writer {
+    pub bytes: Vec<u8>,
+}
+
+impl Writer {
+    pub fn u32(&mut self, v: u32) {
+        self.bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    pub fn u64(&mut self, v: u64) {
+        self.bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    pub fn f64(&mut self, v: f64) {
+        self.bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    pub fn str(&mut self, s: &str) {
+        self.u64(s.len() as u64);
+        self.bytes.extend_from_slice(s.as_bytes());
+    }
+    pub fn f32s(&mut self, v: &[f32]) {
+        self.u64(v.len() as u64);
+        for x in v {
+            self.bytes.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+    pub fn f64s(&mut self, v: &[f64]) {
+        self.u64(v.len() as u64);
+        for x in v {
+            self.f64(*x);
+        }
+    }
+}
+
+/// Reads what [`Writer`] wrote; every read names its field for errors.
+pub struct Reader<'a> {
+    bytes: &'a [u8],
+    at: usize,
+    path: &'a str,
+}
+
+impl<'a> Reader<'a> {
+    fn take(&mut self, n: usize, field: &'static str) -> Result<&'a [u8], CheckpointError> {
+        if self.bytes.len() - self.at < n {
+            return Err(CheckpointError::Truncated { path: self.path.into(), field });
+        }
+        let out = &self.bytes[self.at..self.at + n];
+        self.at += n;
+        Ok(out)
+    }
+    pub fn u32(&mut self, field: &'static str) -> Result<u32, CheckpointError> {
+        Ok(u32::from_le_bytes(self.take(4, field)?.try_into().expect("4 bytes")))
+    }
+    pub fn u64(&mut self, field: &'static str) -> Result<u64, CheckpointError> {
+        Ok(u64::from_le_bytes(self.take(8, field)?.try_into().expect("8 bytes")))
+    }
+    pub fn f64(&mut self, field: &'static str) -> Result<f64, CheckpointError> {
+        Ok(f64::from_bits(self.u64(field)?))
+    }
+    fn len(&mut self, field: &'static str, item: usize) -> Result<usize, CheckpointError> {
+        let n = self.u64(field)? as usize;
+        if n.checked_mul(item).is_none_or(|b| b > self.bytes.len() - self.at) {
+            return Err(CheckpointError::Truncated { path: self.path.into(), field });
+        }
+        Ok(n)
+    }
+    pub fn str(&mut self, field: &'static str) -> Result<String, CheckpointError> {
+        let n = self.len(field, 1)?;
+        String::from_utf8(self.take(n, field)?.to_vec()).map_err(|_| CheckpointError::Invalid {
+            path: self.path.into(),
+            field,
+            message: "not UTF-8".into(),
+        })
+    }
+    pub fn f32s(&mut self, field: &'static str) -> Result<Vec<f32>, CheckpointError> {
+        let n = self.len(field, 4)?;
+        Ok(self.take(4 * n, field)?.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().expect("4"))).collect())
+    }
+    pub fn f64s(&mut self, field: &'static str) -> Result<Vec<f64>, CheckpointError> {
+        let n = self.len(field, 8)?;
+        Ok(self.take(8 * n, field)?.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8"))).collect())
+    }
+}
+
+impl EsState {
+    pub fn write_to(&self, w: &mut Writer) {
+        w.f32s(&self.theta);
+        w.f32s(&self.adam.m);
+        w.f32s(&self.adam.v);
+        w.u64(self.adam.t);
+        w.f64s(&self.obs.sum);
+        w.f64s(&self.obs.sumsq);
+        w.f64(self.obs.count);
+        w.u64(self.generation);
+        w.u64(self.env_steps);
+        w.u64(self.failed_rollouts);
+    }
+
+    pub fn read_from(r: &mut Reader) -> Result<EsState, CheckpointError> {
+        let theta = r.f32s("theta")?;
+        let m = r.f32s("adam.m")?;
+        let v = r.f32s("adam.v")?;
+        let t = r.u64("adam.t")?;
+        let sum = r.f64s("obs.sum")?;
+        let sumsq = r.f64s("obs.sumsq")?;
+        let count = r.f64("obs.count")?;
+        let state = EsState {
+            adam: AdamState { m, v, t },
+            obs: ObsStats { sum, sumsq, count },
+            generation: r.u64("generation")?,
+            env_steps: r.u64("env_steps")?,
+            failed_rollouts: r.u64("failed_rollouts")?,
+            theta,
+        };
+        let invalid = |field, message: String| CheckpointError::Invalid { path: r.path.into(), field, message };
+        if state.adam.m.len() != state.theta.len() || state.adam.v.len() != state.theta.len() {
+            return Err(invalid("adam", format!("moments of {} and {} values for {} parameters", state.adam.m.len(), state.adam.v.len(), state.theta.len())));
+        }
+        if state.obs.sumsq.len() != state.obs.sum.len() {
+            return Err(invalid("obs", "sums of different lengths".into()));
+        }
+        Ok(state)
+    }
+}
+
+/// The bytes of a checkpoint of `states` (one per co-evolved policy) under
+/// `config_toml`.
+pub fn encode(config_toml: &str, states: &[&EsState]) -> Vec<u8> {
+    let mut w = Writer::default();
+    w.bytes.extend_from_slice(MAGIC);
+    w.u32(VERSION);
+    w.str(config_toml);
+    w.u64(states.len() as u64);
+    for s in states {
+        s.write_to(&mut w);
+    }
+    let sum = fnv1a(&w.bytes);
+    w.u64(sum);
+    w.bytes
+}
+
+/// Parses checkpoint bytes; `path` names them in errors.
+pub fn decode(bytes: &[u8], path: &str) -> Result<(String, Vec<EsState>), CheckpointError> {
+    if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
+        return Err(CheckpointError::NotACheckpoint { path: path.into() });
+    }
+    let mut r = Reader { bytes, at: MAGIC.len(), path };
+    let version = r.u32("version")?;
+    if version != VERSION {
+        return Err(CheckpointError::Version { path: path.into(), found: version });
+    }
+    if bytes.len() < r.at + 8 {
+        return Err(CheckpointError::Truncated { path: path.into(), field: "checksum" });
+    }
+    let (body, tail) = bytes.split_at(bytes.len() - 8);
+    let stored = u64::from_le_bytes(tail.try_into().expect("8 bytes"));
+    let mut r = Reader { bytes: body, at: r.at, path };
+    let config = r.str("config")?;
+    let n = r.u64("states")?;
+    let mut states = Vec::new();
+    for _ in 0..n {
+        states.push(EsState::read_from(&mut r)?);
+    }
+    if fnv1a(body) != stored {
+        return Err(CheckpointError::Corrupt { path: path.into() });
+    }
+    if r.at != body.len() {
+        return Err(CheckpointError::Invalid { path: path.into(), field: "end", message: "trailing bytes".into() });
+    }
+    Ok((config, states))
+}
+
+/// Writes a checkpoint atomically (temp file, fsync, rename, fsync folder).
+pub fn save(path: &Path, config_toml: &str, states: &[&EsState]) -> Result<(), CheckpointError> {
+    use std::io::Write;
+    let io = |source| CheckpointError::Io { path: path.display().to_string(), source };
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "checkpoint".into());
+    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    let mut f = std::fs::File::create(&tmp).map_err(io)?;
+    f.write_all(&encode(config_toml, states)).map_err(io)?;
+    f.sync_all().map_err(io)?;
+    drop(f);
+    std::fs::rename(&tmp, path).map_err(io)?;
+    if let Ok(d) = std::fs::File::open(dir) {
+        let _ = d.sync_all(); // best effort: not every platform syncs folders
+    }
+    Ok(())
+}
+
+/// Reads a checkpoint.
+pub fn load(path: &Path) -> Result<(String, Vec<EsState>), CheckpointError> {
+    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io { path: path.display().to_string(), source })?;
+    decode(&bytes, &path.display().to_string())
+}

@@ -1,0 +1,168 @@
+//! A tanh multi-layer perceptron over a flat parameter vector.
+//!
+//! Parameters, layer after layer: the weights as `inputs` rows of `outputs`
+//! values (row i holds input i's weights to every output), then the
+//! `outputs` biases. Every layer, the output one too, ends in tanh; the
+//! output is then multiplied by `output_scale` (the action range, ±30 for
+//! the Ant's torques). The forward pass accumulates each output in input
+//! order (`y += x_i · W_i`, vectorised across outputs), so its bits do not
+//! depend on the vector width, and it allocates nothing.
+
+use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
+use serde::{Deserialize, Serialize};
+
+use super::tanh::tanh_in_place;
+
+/// The shape of an MLP: input size, hidden sizes, output size, output scale.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Mlp {
+    sizes: Vec<usize>,
+    output_scale: f32,
+}
+
+/// Reusable buffers for [`Mlp::forward`].
+#[derive(Clone, Debug)]
+pub struct MlpScratch {
+    a: Vec<f32>,
+    b: Vec<f32>,
+}
+
+impl Mlp {
+    pub fn new(inputs: usize, hidden: &[usize], outputs: usize, output_scale: f32) -> Mlp {
+        let mut sizes = Vec::with_capacity(hidden.len() + 2);
+        sizes.push(inputs);
+        sizes.extend_from_slice(hidden);
+        sizes.push(outputs);
+        Mlp { sizes, output_scale }
+    }
+
+    pub fn inputs(&self) -> usize {
+        self.sizes[0]
+    }
+
+    pub fn outputs(&self) -> usize {
+        *self.sizes.last().expect("an MLP has an output layer")
+    }
+
+    /// Length of the flat parameter vector.
+    pub fn num_params(&self) -> usize {
+        self.sizes.windows(2).map(|w| w[0] * w[1] + w[1]).sum()
+    }
+
+    pub fn scratch(&self) -> MlpScratch {
+        let widest = *self.sizes.iter().max().expect("non-empty");
+        MlpScratch {
+            a: vec![0.0; widest],
+            b: vec![0.0; widest],
+        }
+    }
+
+    /// Initial parameters: each layer's weights N(0, 1) with every output's
+    /// incoming weight vector scaled to norm 1 (0.01 for the output layer, so
+    /// a fresh policy acts near zero), biases 0.
+    pub fn init(&self, seed: u64) -> Vec<f32> {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        let mut params = Vec::with_capacity(self.num_params());
+        let layers = self.sizes.len() - 1;
+        for (l, w) in self.sizes.windows(2).enumerate() {
+            let (n_in, n_out) = (w[0], w[1]);
+            let norm_target = if l + 1 == layers { 0.01 } else { 1.0 };
+            let start = params.len();
+            for _ in 0..n_in * n_out {
+                params.push(standard_normal(&mut rng));
+            }
+            for j in 0..n_out {
+                let norm = (0..n_in).map(|i| params[start + i * n_out + j].powi(2)).sum::<f32>().sqrt();
+                for i in 0..n_in {
+                    params[start + i * n_out + j] *= norm_target / norm.max(1e-12);
+                }
+            }
+            params.extend(std::iter::repeat_n(0.0, n_out));
+        }
+        params
+    }
+
+    /// `out = output_scale · tanh(layers(input))`. `params` has
+    /// [`Mlp::num_params`] values, `input` [`Mlp::inputs`], `out` [`Mlp::outputs`].
+    pub fn forward(&self, params: &[f32], input: &[f32], scratch: &mut MlpScratch, out: &mut [f32]) {
+        debug_assert_eq!(params.len(), self.num_params());
+        let MlpScratch { a, b } = scratch;
+        a[..input.len()].copy_from_slice(input);
+        let mut offset = 0;
+        let (mut x, mut y) = (a, b);
+        for w in self.sizes.windows(2) {
+            let (n_in, n_out) = (w[0], w[1]);
+            let weights = &params[offset..offset + n_in * n_out];
+            let bias = &params[offset + n_in * n_out..offset + n_in * n_out + n_out];
+            offset += n_in * n_out + n_out;
+            let y_out = &mut y[..n_out];
+            y_out.copy_from_slice(bias);
+            for (xi, row) in x[..n_in].iter().zip(weights.chunks_exact(n_out)) {
+                for (yj, wj) in y_out.iter_mut().zip(row) {
+                    *yj += xi * wj;
+                }
+            }
+            tanh_in_place(y_out);
+            std::mem::swap(&mut x, &mut y);
+        }
+        for (o, v) in out.iter_mut().zip(x.iter()) {
+            *o = v * self.output_scale;
+        }
+    }
+}
+
+/// One N(0, 1) draw (polar method, portable `libm::log`).
+pub fn standard_normal(rng: &mut Xoshiro256PlusPlus) -> f32 {
+    loop {
+        let u: f64 = rng.random::<f64>() * 2.0 - 1.0;
+        let v: f64 = rng.random::<f64>() * 2.0 - 1.0;
+        let s = u * u + v * v;
+        if s < 1.0 && s > 0.0 {
+            return (u * (-2.0 * libm::log(s) / s).sqrt()) as f32;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn counts_and_shapes() {
+        let mlp = Mlp::new(30, &[256, 256], 8, 30.0);
+        assert_eq!(mlp.num_params(), 30 * 256 + 256 + 256 * 256 + 256 + 256 * 8 + 8);
+        assert_eq!(mlp.init(1).len(), mlp.num_params());
+    }
+
+    #[test]
+    fn matches_a_plain_evaluation() {
+        let mlp = Mlp::new(3, &[4], 2, 2.0);
+        let params = mlp.init(5);
+        let x = [0.5f32, -1.0, 2.0];
+        // Plain f64 evaluation of the documented layout.
+        let layer = |p: &[f32], x: &[f64], n_in: usize, n_out: usize| -> Vec<f64> {
+            (0..n_out)
+                .map(|j| {
+                    let s: f64 = (0..n_in).map(|i| x[i] * f64::from(p[i * n_out + j])).sum::<f64>() + f64::from(p[n_in * n_out + j]);
+                    s.tanh()
+                })
+                .collect()
+        };
+        let h = layer(&params, &[0.5, -1.0, 2.0], 3, 4);
+        let o = layer(&params[3 * 4 + 4..], &h, 4, 2);
+        let mut out = [0.0f32; 2];
+        mlp.forward(&params, &x, &mut mlp.scratch(), &mut out);
+        for k in 0..2 {
+            assert!((f64::from(out[k]) - 2.0 * o[k]).abs() < 1e-5, "{out:?} vs {o:?}");
+        }
+    }
+
+    #[test]
+    fn output_is_bounded_by_its_scale() {
+        let mlp = Mlp::new(4, &[8], 3, 30.0);
+        let params: Vec<f32> = (0..mlp.num_params()).map(|i| (i as f32 * 0.37).sin() * 50.0).collect();
+        let mut out = [0.0; 3];
+        mlp.forward(&params, &[1.0, -2.0, 3.0, 4.0], &mut mlp.scratch(), &mut out);
+        assert!(out.iter().all(|o| o.abs() <= 30.0));
+    }
+}
