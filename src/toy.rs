@@ -16,12 +16,18 @@ impl Sphere {
     /// x* = (1, −1, 1, −1, …) scaled by 0.5, in `dim` dimensions.
     pub fn new(dim: usize) -> Sphere {
         Sphere {
-            target: (0..dim).map(|i| if i % 2 == 0 { 0.5 } else { -0.5 }).collect(),
+            target: (0..dim)
+                .map(|i| if i % 2 == 0 { 0.5 } else { -0.5 })
+                .collect(),
         }
     }
 
     pub fn distance(&self, x: &[f32]) -> f64 {
-        x.iter().zip(&self.target).map(|(a, b)| f64::from(a - b).powi(2)).sum::<f64>().sqrt()
+        x.iter()
+            .zip(&self.target)
+            .map(|(a, b)| f64::from(a - b).powi(2))
+            .sum::<f64>()
+            .sqrt()
     }
 }
 
@@ -35,8 +41,16 @@ impl Task for Sphere {
     fn initial_params(&self, _seed: u64) -> Vec<f32> {
         vec![0.0; self.target.len()]
     }
-    fn episode(&self, params: &[f32], _ctx: &EpisodeContext, _obs: Option<&mut ObsStats>) -> Result<Episode, EpisodeFailure> {
-        Ok(Episode { ret: -self.distance(params).powi(2), steps: 1 })
+    fn episode(
+        &self,
+        params: &[f32],
+        _ctx: &EpisodeContext,
+        _obs: Option<&mut ObsStats>,
+    ) -> Result<Episode, EpisodeFailure> {
+        Ok(Episode {
+            ret: -self.distance(params).powi(2),
+            steps: 1,
+        })
     }
 }
 
@@ -68,7 +82,12 @@ impl Task for CartPole {
     fn initial_params(&self, seed: u64) -> Vec<f32> {
         self.policy.init(seed)
     }
-    fn episode(&self, params: &[f32], ctx: &EpisodeContext, mut obs: Option<&mut ObsStats>) -> Result<Episode, EpisodeFailure> {
+    fn episode(
+        &self,
+        params: &[f32],
+        ctx: &EpisodeContext,
+        mut obs: Option<&mut ObsStats>,
+    ) -> Result<Episode, EpisodeFailure> {
         const G: f32 = 9.8;
         const M_CART: f32 = 1.0;
         const M_POLE: f32 = 0.1;
@@ -88,20 +107,30 @@ impl Task for CartPole {
                 o.push(&s);
             }
             ctx.obs_norm.apply(&s, &mut input);
-            self.policy.forward(params, &input, &mut scratch, &mut force);
+            self.policy
+                .forward(params, &input, &mut scratch, &mut force);
             let f = force[0] + ctx.action_noise * standard_normal(&mut rng);
             let [x, x_dot, th, th_dot] = s;
             let (sin, cos) = (th.sin(), th.cos());
             let total = M_CART + M_POLE;
             let temp = (f + M_POLE * HALF_LENGTH * th_dot * th_dot * sin) / total;
-            let th_acc = (G * sin - cos * temp) / (HALF_LENGTH * (4.0 / 3.0 - M_POLE * cos * cos / total));
+            let th_acc =
+                (G * sin - cos * temp) / (HALF_LENGTH * (4.0 / 3.0 - M_POLE * cos * cos / total));
             let x_acc = temp - M_POLE * HALF_LENGTH * th_acc * cos / total;
-            s = [x + DT * x_dot, x_dot + DT * x_acc, th + DT * th_dot, th_dot + DT * th_acc];
+            s = [
+                x + DT * x_dot,
+                x_dot + DT * x_acc,
+                th + DT * th_dot,
+                th_dot + DT * th_acc,
+            ];
             steps += 1;
             if s[0].abs() > 2.4 || s[2].abs() > 12f32.to_radians() {
                 break;
             }
         }
-        Ok(Episode { ret: steps as f64, steps })
+        Ok(Episode {
+            ret: steps as f64,
+            steps,
+        })
     }
 }

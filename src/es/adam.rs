@@ -48,7 +48,8 @@ impl AdamState {
         self.t += 1;
         let t = self.t as f64;
         let (b1, b2) = (f64::from(config.beta1), f64::from(config.beta2));
-        let lr_t = (f64::from(config.lr) * (1.0 - libm::pow(b2, t)).sqrt() / (1.0 - libm::pow(b1, t))) as f32;
+        let lr_t = (f64::from(config.lr) * (1.0 - libm::pow(b2, t)).sqrt()
+            / (1.0 - libm::pow(b1, t))) as f32;
         let (beta1, beta2, eps) = (config.beta1, config.beta2, config.epsilon);
         for (((th, m), v), &g) in theta.iter_mut().zip(&mut self.m).zip(&mut self.v).zip(grad) {
             *m = beta1 * *m + (1.0 - beta1) * g;
@@ -77,7 +78,10 @@ mod tests {
     fn minimises_a_quadratic() {
         let mut s = AdamState::new(2);
         let mut theta = vec![3.0f32, -2.0];
-        let config = AdamConfig { lr: 0.05, ..AdamConfig::default() };
+        let config = AdamConfig {
+            lr: 0.05,
+            ..AdamConfig::default()
+        };
         for _ in 0..2000 {
             let grad: Vec<f32> = theta.iter().map(|x| 2.0 * x).collect();
             s.step(&config, &mut theta, &grad);

@@ -24,7 +24,10 @@ pub const VERSION: u32 = 1;
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
     #[error("{path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
     #[error("{path}: not a shes checkpoint (bad magic bytes)")]
     NotACheckpoint { path: String },
     #[error("{path}: checkpoint format version {found}, this build reads version {VERSION}")]
@@ -34,7 +37,11 @@ pub enum CheckpointError {
     #[error("{path}: corrupt (checksum mismatch)")]
     Corrupt { path: String },
     #[error("{path}: {field}: {message}")]
-    Invalid { path: String, field: &'static str, message: String },
+    Invalid {
+        path: String,
+        field: &'static str,
+        message: String,
+    },
 }
 
 /// FNV-1a, 64 bits: a cheap, portable checksum.
@@ -91,25 +98,37 @@ pub struct Reader<'a> {
 impl<'a> Reader<'a> {
     fn take(&mut self, n: usize, field: &'static str) -> Result<&'a [u8], CheckpointError> {
         if self.bytes.len() - self.at < n {
-            return Err(CheckpointError::Truncated { path: self.path.into(), field });
+            return Err(CheckpointError::Truncated {
+                path: self.path.into(),
+                field,
+            });
         }
         let out = &self.bytes[self.at..self.at + n];
         self.at += n;
         Ok(out)
     }
     pub fn u32(&mut self, field: &'static str) -> Result<u32, CheckpointError> {
-        Ok(u32::from_le_bytes(self.take(4, field)?.try_into().expect("4 bytes")))
+        Ok(u32::from_le_bytes(
+            self.take(4, field)?.try_into().expect("4 bytes"),
+        ))
     }
     pub fn u64(&mut self, field: &'static str) -> Result<u64, CheckpointError> {
-        Ok(u64::from_le_bytes(self.take(8, field)?.try_into().expect("8 bytes")))
+        Ok(u64::from_le_bytes(
+            self.take(8, field)?.try_into().expect("8 bytes"),
+        ))
     }
     pub fn f64(&mut self, field: &'static str) -> Result<f64, CheckpointError> {
         Ok(f64::from_bits(self.u64(field)?))
     }
     fn len(&mut self, field: &'static str, item: usize) -> Result<usize, CheckpointError> {
         let n = self.u64(field)? as usize;
-        if n.checked_mul(item).is_none_or(|b| b > self.bytes.len() - self.at) {
-            return Err(CheckpointError::Truncated { path: self.path.into(), field });
+        if n.checked_mul(item)
+            .is_none_or(|b| b > self.bytes.len() - self.at)
+        {
+            return Err(CheckpointError::Truncated {
+                path: self.path.into(),
+                field,
+            });
         }
         Ok(n)
     }
@@ -123,11 +142,19 @@ impl<'a> Reader<'a> {
     }
     pub fn f32s(&mut self, field: &'static str) -> Result<Vec<f32>, CheckpointError> {
         let n = self.len(field, 4)?;
-        Ok(self.take(4 * n, field)?.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().expect("4"))).collect())
+        Ok(self
+            .take(4 * n, field)?
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes(c.try_into().expect("4")))
+            .collect())
     }
     pub fn f64s(&mut self, field: &'static str) -> Result<Vec<f64>, CheckpointError> {
         let n = self.len(field, 8)?;
-        Ok(self.take(8 * n, field)?.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8"))).collect())
+        Ok(self
+            .take(8 * n, field)?
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().expect("8")))
+            .collect())
     }
 }
 
@@ -161,9 +188,21 @@ impl EsState {
             failed_rollouts: r.u64("failed_rollouts")?,
             theta,
         };
-        let invalid = |field, message: String| CheckpointError::Invalid { path: r.path.into(), field, message };
+        let invalid = |field, message: String| CheckpointError::Invalid {
+            path: r.path.into(),
+            field,
+            message,
+        };
         if state.adam.m.len() != state.theta.len() || state.adam.v.len() != state.theta.len() {
-            return Err(invalid("adam", format!("moments of {} and {} values for {} parameters", state.adam.m.len(), state.adam.v.len(), state.theta.len())));
+            return Err(invalid(
+                "adam",
+                format!(
+                    "moments of {} and {} values for {} parameters",
+                    state.adam.m.len(),
+                    state.adam.v.len(),
+                    state.theta.len()
+                ),
+            ));
         }
         if state.obs.sumsq.len() != state.obs.sum.len() {
             return Err(invalid("obs", "sums of different lengths".into()));
@@ -193,17 +232,31 @@ pub fn decode(bytes: &[u8], path: &str) -> Result<(String, Vec<EsState>), Checkp
     if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
         return Err(CheckpointError::NotACheckpoint { path: path.into() });
     }
-    let mut r = Reader { bytes, at: MAGIC.len(), path };
+    let mut r = Reader {
+        bytes,
+        at: MAGIC.len(),
+        path,
+    };
     let version = r.u32("version")?;
     if version != VERSION {
-        return Err(CheckpointError::Version { path: path.into(), found: version });
+        return Err(CheckpointError::Version {
+            path: path.into(),
+            found: version,
+        });
     }
     if bytes.len() < r.at + 8 {
-        return Err(CheckpointError::Truncated { path: path.into(), field: "checksum" });
+        return Err(CheckpointError::Truncated {
+            path: path.into(),
+            field: "checksum",
+        });
     }
     let (body, tail) = bytes.split_at(bytes.len() - 8);
     let stored = u64::from_le_bytes(tail.try_into().expect("8 bytes"));
-    let mut r = Reader { bytes: body, at: r.at, path };
+    let mut r = Reader {
+        bytes: body,
+        at: r.at,
+        path,
+    };
     let config = r.str("config")?;
     let n = r.u64("states")?;
     let mut states = Vec::new();
@@ -214,7 +267,11 @@ pub fn decode(bytes: &[u8], path: &str) -> Result<(String, Vec<EsState>), Checkp
         return Err(CheckpointError::Corrupt { path: path.into() });
     }
     if r.at != body.len() {
-        return Err(CheckpointError::Invalid { path: path.into(), field: "end", message: "trailing bytes".into() });
+        return Err(CheckpointError::Invalid {
+            path: path.into(),
+            field: "end",
+            message: "trailing bytes".into(),
+        });
     }
     Ok((config, states))
 }
@@ -222,9 +279,18 @@ pub fn decode(bytes: &[u8], path: &str) -> Result<(String, Vec<EsState>), Checkp
 /// Writes a checkpoint atomically (temp file, fsync, rename, fsync folder).
 pub fn save(path: &Path, config_toml: &str, states: &[&EsState]) -> Result<(), CheckpointError> {
     use std::io::Write;
-    let io = |source| CheckpointError::Io { path: path.display().to_string(), source };
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "checkpoint".into());
+    let io = |source| CheckpointError::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "checkpoint".into());
     let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
     let mut f = std::fs::File::create(&tmp).map_err(io)?;
     f.write_all(&encode(config_toml, states)).map_err(io)?;
@@ -237,8 +303,59 @@ pub fn save(path: &Path, config_toml: &str, states: &[&EsState]) -> Result<(), C
     Ok(())
 }
 
+/// Reads a one-policy ES checkpoint for `task`: its config and state,
+/// checked against the task's parameter and observation sizes.
+pub fn load_es<T: super::Task>(
+    path: &Path,
+    task: &T,
+) -> Result<(super::EsConfig, EsState), CheckpointError> {
+    let (config_toml, mut states) = load(path)?;
+    let p = path.display().to_string();
+    let invalid = |field, message: String| CheckpointError::Invalid {
+        path: p.clone(),
+        field,
+        message,
+    };
+    let config: super::EsConfig =
+        toml::from_str(&config_toml).map_err(|e| invalid("config", e.to_string()))?;
+    config
+        .validate()
+        .map_err(|e| invalid("config", e.to_string()))?;
+    if states.len() != 1 {
+        return Err(invalid(
+            "states",
+            format!("{} policies, expected 1", states.len()),
+        ));
+    }
+    let state = states.pop().expect("one state");
+    if state.theta.len() != task.num_params() {
+        return Err(invalid(
+            "theta",
+            format!(
+                "{} parameters, the task has {}",
+                state.theta.len(),
+                task.num_params()
+            ),
+        ));
+    }
+    if state.obs.dim() != task.obs_dim() {
+        return Err(invalid(
+            "obs",
+            format!(
+                "statistics of {} values, the task observes {}",
+                state.obs.dim(),
+                task.obs_dim()
+            ),
+        ));
+    }
+    Ok((config, state))
+}
+
 /// Reads a checkpoint.
 pub fn load(path: &Path) -> Result<(String, Vec<EsState>), CheckpointError> {
-    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io { path: path.display().to_string(), source })?;
+    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
     decode(&bytes, &path.display().to_string())
 }

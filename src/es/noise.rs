@@ -108,12 +108,20 @@ mod tests {
         let t = NoiseTable::new(2_000_000, 7);
         let n = t.len() as f64;
         let mean = t.values.iter().map(|&x| f64::from(x)).sum::<f64>() / n;
-        let var = t.values.iter().map(|&x| (f64::from(x) - mean).powi(2)).sum::<f64>() / n;
+        let var = t
+            .values
+            .iter()
+            .map(|&x| (f64::from(x) - mean).powi(2))
+            .sum::<f64>()
+            / n;
         let beyond_2 = t.values.iter().filter(|x| x.abs() > 2.0).count() as f64 / n;
         assert!(mean.abs() < 3e-3, "mean {mean}");
         assert!((var - 1.0).abs() < 5e-3, "variance {var}");
         assert!((beyond_2 - 0.0455).abs() < 1e-3, "P(|x| > 2) = {beyond_2}");
-        assert_ne!(NoiseTable::new(1000, 8).values, NoiseTable::new(1000, 7).values);
+        assert_ne!(
+            NoiseTable::new(1000, 8).values,
+            NoiseTable::new(1000, 7).values
+        );
     }
 
     #[test]

@@ -56,7 +56,10 @@ mod tests {
     #[test]
     fn ties_share_their_mean_rank() {
         // ranks 0, 1.5, 1.5, 3 over n - 1 = 3
-        assert_eq!(centred_ranks(&[0.0, 5.0, 5.0, 9.0]), vec![-0.5, 0.0, 0.0, 0.5]);
+        assert_eq!(
+            centred_ranks(&[0.0, 5.0, 5.0, 9.0]),
+            vec![-0.5, 0.0, 0.0, 0.5]
+        );
         assert_eq!(centred_ranks(&[2.0; 5]), vec![0.0; 5]);
     }
 
@@ -64,14 +67,19 @@ mod tests {
     fn nan_ranks_lowest() {
         let r = centred_ranks(&[1.0, f64::NAN, f64::NEG_INFINITY, 2.0]);
         let expected = [1.0 / 6.0, -0.5, -1.0 / 6.0, 0.5];
-        assert!(r.iter().zip(expected).all(|(a, b)| (a - b).abs() < 1e-12), "{r:?}");
+        assert!(
+            r.iter().zip(expected).all(|(a, b)| (a - b).abs() < 1e-12),
+            "{r:?}"
+        );
         let r = centred_ranks(&[f64::NAN, 0.0, f64::NAN]);
         assert_eq!(r, vec![-0.25, 0.5, -0.25]);
     }
 
     #[test]
     fn sum_to_zero_and_keep_order() {
-        let v: Vec<f64> = (0..101).map(|i| ((i * 37) % 101) as f64 * 0.5 - 3.0).collect();
+        let v: Vec<f64> = (0..101)
+            .map(|i| ((i * 37) % 101) as f64 * 0.5 - 3.0)
+            .collect();
         let r = centred_ranks(&v);
         assert!(r.iter().sum::<f64>().abs() < 1e-12);
         for i in 0..v.len() {

@@ -76,14 +76,23 @@ pub struct ConfigError {
 impl EsConfig {
     /// Checks every field; the error names it.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let bad = |field, message: &str| Err(ConfigError { field, message: message.into() });
+        let bad = |field, message: &str| {
+            Err(ConfigError {
+                field,
+                message: message.into(),
+            })
+        };
         if self.population < 2 || self.population % 2 != 0 {
             return bad("population", "must be even and at least 2 (mirrored pairs)");
         }
         if self.episodes == 0 {
             return bad("episodes", "must be at least 1");
         }
-        for (field, v) in [("sigma", self.sigma), ("lr", self.lr), ("adam_epsilon", self.adam_epsilon)] {
+        for (field, v) in [
+            ("sigma", self.sigma),
+            ("lr", self.lr),
+            ("adam_epsilon", self.adam_epsilon),
+        ] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(field, "must be a finite number > 0");
             }
@@ -135,7 +144,11 @@ impl EsState {
     /// The start of a run on `task`.
     pub fn new<T: Task>(task: &T, config: &EsConfig) -> EsState {
         let theta = task.initial_params(derive_seed(config.seed, 0x1417));
-        assert_eq!(theta.len(), task.num_params(), "a task's initial_params must have num_params values");
+        assert_eq!(
+            theta.len(),
+            task.num_params(),
+            "a task's initial_params must have num_params values"
+        );
         EsState {
             adam: AdamState::new(theta.len()),
             theta,
@@ -187,38 +200,59 @@ impl Strategy {
     /// Noise indices of the next generation's `population / 2` pairs.
     pub fn ask(&self, state: &EsState, noise: &NoiseTable) -> Vec<usize> {
         let bound = noise.index_bound(state.theta.len());
-        let mut rng = Xoshiro256PlusPlus::seed_from_u64(derive_seed(self.config.seed ^ 0xA5C0, state.generation));
-        (0..self.config.population / 2).map(|_| rng.random_range(0..bound)).collect()
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(derive_seed(
+            self.config.seed ^ 0xA5C0,
+            state.generation,
+        ));
+        (0..self.config.population / 2)
+            .map(|_| rng.random_range(0..bound))
+            .collect()
     }
 
     /// The state after a generation whose rollouts (in rollout order: +, −
     /// of each pair) gave `rollouts`.
-    pub fn tell(&self, state: &EsState, noise: &NoiseTable, indices: &[usize], rollouts: &[Rollout]) -> (EsState, Metrics) {
+    pub fn tell(
+        &self,
+        state: &EsState,
+        noise: &NoiseTable,
+        indices: &[usize],
+        rollouts: &[Rollout],
+    ) -> (EsState, Metrics) {
         assert_eq!(rollouts.len(), 2 * indices.len(), "two rollouts per pair");
         let n = state.theta.len();
         let fitness: Vec<f64> = rollouts.iter().map(|r| r.fitness).collect();
         let ranks = centred_ranks(&fitness);
         let scale = 1.0 / rollouts.len() as f32;
-        let weights: Vec<f32> = (0..indices.len()).map(|p| (ranks[2 * p] - ranks[2 * p + 1]) as f32 * scale).collect();
+        let weights: Vec<f32> = (0..indices.len())
+            .map(|p| (ranks[2 * p] - ranks[2 * p + 1]) as f32 * scale)
+            .collect();
 
         // Descent direction for Adam: l2·θ − g.
         let mut direction = vec![0.0f32; n];
-        direction.par_chunks_mut(GRAD_CHUNK).enumerate().for_each(|(c, out)| {
-            let start = c * GRAD_CHUNK;
-            for (&w, &index) in weights.iter().zip(indices) {
-                let eps = noise.slice(index + start, out.len());
-                for (o, e) in out.iter_mut().zip(eps) {
-                    *o += w * e;
+        direction
+            .par_chunks_mut(GRAD_CHUNK)
+            .enumerate()
+            .for_each(|(c, out)| {
+                let start = c * GRAD_CHUNK;
+                for (&w, &index) in weights.iter().zip(indices) {
+                    let eps = noise.slice(index + start, out.len());
+                    for (o, e) in out.iter_mut().zip(eps) {
+                        *o += w * e;
+                    }
                 }
-            }
-            for (o, t) in out.iter_mut().zip(&state.theta[start..]) {
-                *o = self.config.l2 * t - *o;
-            }
-        });
-        let grad_norm = direction.iter().map(|&d| f64::from(d) * f64::from(d)).sum::<f64>().sqrt();
+                for (o, t) in out.iter_mut().zip(&state.theta[start..]) {
+                    *o = self.config.l2 * t - *o;
+                }
+            });
+        let grad_norm = direction
+            .iter()
+            .map(|&d| f64::from(d) * f64::from(d))
+            .sum::<f64>()
+            .sqrt();
 
         let mut next = state.clone();
-        next.adam.step(&self.config.adam(), &mut next.theta, &direction);
+        next.adam
+            .step(&self.config.adam(), &mut next.theta, &direction);
         for r in rollouts {
             if let Some(obs) = &r.obs {
                 next.obs.merge(obs);
@@ -249,13 +283,23 @@ impl Strategy {
             fitness_min: min,
             failed_rollouts: failed,
             grad_norm,
-            theta_norm: next.theta.iter().map(|&t| f64::from(t) * f64::from(t)).sum::<f64>().sqrt(),
+            theta_norm: next
+                .theta
+                .iter()
+                .map(|&t| f64::from(t) * f64::from(t))
+                .sum::<f64>()
+                .sqrt(),
         };
         (next, metrics)
     }
 
     /// ask, evaluate on the current rayon pool, tell.
-    pub fn step<T: Task>(&self, task: &T, state: &EsState, noise: &NoiseTable) -> (EsState, Metrics) {
+    pub fn step<T: Task>(
+        &self,
+        task: &T,
+        state: &EsState,
+        noise: &NoiseTable,
+    ) -> (EsState, Metrics) {
         let indices = self.ask(state, noise);
         let rollouts = evaluate(task, &self.config, state, noise, &indices);
         self.tell(state, noise, &indices, &rollouts)

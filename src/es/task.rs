@@ -52,7 +52,12 @@ pub trait Task: Sync {
     /// Parameters to start from.
     fn initial_params(&self, seed: u64) -> Vec<f32>;
     /// Runs one episode; pushes every raw observation into `obs` when given.
-    fn episode(&self, params: &[f32], ctx: &EpisodeContext, obs: Option<&mut ObsStats>) -> Result<Episode, EpisodeFailure>;
+    fn episode(
+        &self,
+        params: &[f32],
+        ctx: &EpisodeContext,
+        obs: Option<&mut ObsStats>,
+    ) -> Result<Episode, EpisodeFailure>;
 }
 
 /// One rollout of a generation.
@@ -73,18 +78,35 @@ pub fn episode_seed(seed: u64, generation: u64, rollout: u64, episode: u64) -> u
 
 /// Whether rollout `rollout` of `generation` contributes its observations.
 fn records_obs(config: &EsConfig, generation: u64, rollout: u64) -> bool {
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(derive_seed(derive_seed(config.seed ^ 0x0B5E_57A7, generation), rollout));
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(derive_seed(
+        derive_seed(config.seed ^ 0x0B5E_57A7, generation),
+        rollout,
+    ));
     rng.random::<f64>() < config.obs_fraction
 }
 
 /// Runs rollout `k` of a generation: parameters θ + sign·σ·ε.
-pub fn rollout<T: Task>(task: &T, config: &EsConfig, state: &EsState, noise: &NoiseTable, indices: &[usize], obs_norm: &ObsNorm, k: usize, params: &mut Vec<f32>) -> Rollout {
+pub fn rollout<T: Task>(
+    task: &T,
+    config: &EsConfig,
+    state: &EsState,
+    noise: &NoiseTable,
+    indices: &[usize],
+    obs_norm: &ObsNorm,
+    k: usize,
+    params: &mut Vec<f32>,
+) -> Rollout {
     let n = state.theta.len();
     let eps = noise.slice(indices[k / 2], n);
-    let sign = if k % 2 == 0 { config.sigma } else { -config.sigma };
+    let sign = if k % 2 == 0 {
+        config.sigma
+    } else {
+        -config.sigma
+    };
     params.clear();
     params.extend(state.theta.iter().zip(eps).map(|(t, e)| t + sign * e));
-    let mut obs = records_obs(config, state.generation, k as u64).then(|| ObsStats::zeros(task.obs_dim()));
+    let mut obs =
+        records_obs(config, state.generation, k as u64).then(|| ObsStats::zeros(task.obs_dim()));
     let mut total = 0.0;
     let mut steps = 0;
     let mut failed = false;
@@ -112,7 +134,11 @@ pub fn rollout<T: Task>(task: &T, config: &EsConfig, state: &EsState, noise: &No
         }
     }
     Rollout {
-        fitness: if failed { f64::NAN } else { total / config.episodes as f64 },
+        fitness: if failed {
+            f64::NAN
+        } else {
+            total / config.episodes as f64
+        },
         steps,
         failed,
         obs: if failed { None } else { obs },
@@ -121,10 +147,18 @@ pub fn rollout<T: Task>(task: &T, config: &EsConfig, state: &EsState, noise: &No
 
 /// Evaluates a whole generation on the current rayon pool; results in
 /// rollout order (even k: +σε, odd k: −σε of pair k / 2).
-pub fn evaluate<T: Task>(task: &T, config: &EsConfig, state: &EsState, noise: &NoiseTable, indices: &[usize]) -> Vec<Rollout> {
+pub fn evaluate<T: Task>(
+    task: &T,
+    config: &EsConfig,
+    state: &EsState,
+    noise: &NoiseTable,
+    indices: &[usize],
+) -> Vec<Rollout> {
     let obs_norm = state.obs.normaliser();
     (0..2 * indices.len())
         .into_par_iter()
-        .map_init(Vec::new, |params, k| rollout(task, config, state, noise, indices, &obs_norm, k, params))
+        .map_init(Vec::new, |params, k| {
+            rollout(task, config, state, noise, indices, &obs_norm, k, params)
+        })
         .collect()
 }

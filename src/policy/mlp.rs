@@ -33,7 +33,10 @@ impl Mlp {
         sizes.push(inputs);
         sizes.extend_from_slice(hidden);
         sizes.push(outputs);
-        Mlp { sizes, output_scale }
+        Mlp {
+            sizes,
+            output_scale,
+        }
     }
 
     pub fn inputs(&self) -> usize {
@@ -72,7 +75,10 @@ impl Mlp {
                 params.push(standard_normal(&mut rng));
             }
             for j in 0..n_out {
-                let norm = (0..n_in).map(|i| params[start + i * n_out + j].powi(2)).sum::<f32>().sqrt();
+                let norm = (0..n_in)
+                    .map(|i| params[start + i * n_out + j].powi(2))
+                    .sum::<f32>()
+                    .sqrt();
                 for i in 0..n_in {
                     params[start + i * n_out + j] *= norm_target / norm.max(1e-12);
                 }
@@ -84,7 +90,13 @@ impl Mlp {
 
     /// `out = output_scale · tanh(layers(input))`. `params` has
     /// [`Mlp::num_params`] values, `input` [`Mlp::inputs`], `out` [`Mlp::outputs`].
-    pub fn forward(&self, params: &[f32], input: &[f32], scratch: &mut MlpScratch, out: &mut [f32]) {
+    pub fn forward(
+        &self,
+        params: &[f32],
+        input: &[f32],
+        scratch: &mut MlpScratch,
+        out: &mut [f32],
+    ) {
         debug_assert_eq!(params.len(), self.num_params());
         let MlpScratch { a, b } = scratch;
         a[..input.len()].copy_from_slice(input);
@@ -130,7 +142,10 @@ mod tests {
     #[test]
     fn counts_and_shapes() {
         let mlp = Mlp::new(30, &[256, 256], 8, 30.0);
-        assert_eq!(mlp.num_params(), 30 * 256 + 256 + 256 * 256 + 256 + 256 * 8 + 8);
+        assert_eq!(
+            mlp.num_params(),
+            30 * 256 + 256 + 256 * 256 + 256 + 256 * 8 + 8
+        );
         assert_eq!(mlp.init(1).len(), mlp.num_params());
     }
 
@@ -143,7 +158,10 @@ mod tests {
         let layer = |p: &[f32], x: &[f64], n_in: usize, n_out: usize| -> Vec<f64> {
             (0..n_out)
                 .map(|j| {
-                    let s: f64 = (0..n_in).map(|i| x[i] * f64::from(p[i * n_out + j])).sum::<f64>() + f64::from(p[n_in * n_out + j]);
+                    let s: f64 = (0..n_in)
+                        .map(|i| x[i] * f64::from(p[i * n_out + j]))
+                        .sum::<f64>()
+                        + f64::from(p[n_in * n_out + j]);
                     s.tanh()
                 })
                 .collect()
@@ -153,16 +171,26 @@ mod tests {
         let mut out = [0.0f32; 2];
         mlp.forward(&params, &x, &mut mlp.scratch(), &mut out);
         for k in 0..2 {
-            assert!((f64::from(out[k]) - 2.0 * o[k]).abs() < 1e-5, "{out:?} vs {o:?}");
+            assert!(
+                (f64::from(out[k]) - 2.0 * o[k]).abs() < 1e-5,
+                "{out:?} vs {o:?}"
+            );
         }
     }
 
     #[test]
     fn output_is_bounded_by_its_scale() {
         let mlp = Mlp::new(4, &[8], 3, 30.0);
-        let params: Vec<f32> = (0..mlp.num_params()).map(|i| (i as f32 * 0.37).sin() * 50.0).collect();
+        let params: Vec<f32> = (0..mlp.num_params())
+            .map(|i| (i as f32 * 0.37).sin() * 50.0)
+            .collect();
         let mut out = [0.0; 3];
-        mlp.forward(&params, &[1.0, -2.0, 3.0, 4.0], &mut mlp.scratch(), &mut out);
+        mlp.forward(
+            &params,
+            &[1.0, -2.0, 3.0, 4.0],
+            &mut mlp.scratch(),
+            &mut out,
+        );
         assert!(out.iter().all(|o| o.abs() <= 30.0));
     }
 }

@@ -1,0 +1,314 @@
+//! The S-ES engine end to end on the toy tasks: it optimises, it is
+//! deterministic across thread counts, and checkpoints resume exactly.
+
+use shes::es::checkpoint::{self, CheckpointError};
+use shes::es::task::{Episode, EpisodeContext, EpisodeFailure, evaluate};
+use shes::es::{EsConfig, EsState, NoiseTable, Strategy, Task};
+use shes::policy::ObsStats;
+use shes::toy::{CartPole, Sphere};
+
+fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+}
+
+fn small_config() -> EsConfig {
+    EsConfig {
+        population: 40,
+        episodes: 2,
+        noise_table_size: 1_000_000,
+        obs_fraction: 0.25,
+        seed: 11,
+        ..EsConfig::default()
+    }
+}
+
+fn run<T: Task>(task: &T, config: &EsConfig, generations: u64, threads: usize) -> EsState {
+    let strategy = Strategy::new(config.clone()).unwrap();
+    let noise = strategy.noise_table();
+    let mut state = EsState::new(task, config);
+    pool(threads).install(|| {
+        while state.generation < generations {
+            state = strategy.step(task, &state, &noise).0;
+        }
+    });
+    state
+}
+
+/// 100 dimensions, start 5.0 from the optimum: the paper's σ and Adam, 64
+/// rollouts; within 300 generations the distance falls below 0.1 (measured:
+/// 0.029).
+#[test]
+fn maximises_a_quadratic_in_100_dimensions() {
+    let task = Sphere::new(100);
+    let config = EsConfig {
+        population: 64,
+        episodes: 1,
+        l2: 0.0,
+        action_noise: 0.0,
+        noise_table_size: 1_000_000,
+        ..EsConfig::default()
+    };
+    let start = task.distance(&EsState::new(&task, &config).theta);
+    let state = run(&task, &config, 300, 2);
+    let end = task.distance(&state.theta);
+    println!("sphere-100: distance {start:.3} -> {end:.4} in 300 generations");
+    assert!((start - 5.0).abs() < 1e-6);
+    assert!(end < 0.1, "distance {end}");
+}
+
+#[test]
+fn balances_a_cart_pole() {
+    let task = CartPole::new(&[16], 500);
+    let config = small_config();
+    let strategy = Strategy::new(config.clone()).unwrap();
+    let noise = strategy.noise_table();
+    let mut state = EsState::new(&task, &config);
+    let mut first = None;
+    let mut last = 0.0;
+    for _ in 0..30 {
+        let (next, m) = strategy.step(&task, &state, &noise);
+        first.get_or_insert(m.fitness_mean);
+        last = m.fitness_mean;
+        state = next;
+    }
+    let first = first.unwrap();
+    println!("cart-pole: mean fitness {first:.1} -> {last:.1} steps in 30 generations");
+    assert!(last > 3.0 * first && last > 150.0, "{first} -> {last}");
+}
+
+#[test]
+fn one_and_two_threads_give_identical_parameters() {
+    let task = CartPole::new(&[16], 200);
+    let config = small_config();
+    let a = run(&task, &config, 5, 1);
+    let b = run(&task, &config, 5, 2);
+    assert!(a.obs.count > 0.01, "some observations were merged");
+    assert!(a == b, "states differ between 1 and 2 threads");
+    assert!(a.theta != EsState::new(&task, &config).theta);
+}
+
+fn temp_path(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("shes-es-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join("latest.ckpt")
+}
+
+#[test]
+fn resume_continues_bit_identically() {
+    let task = CartPole::new(&[16], 200);
+    let config = small_config();
+    let straight = run(&task, &config, 4, 2);
+
+    let strategy = Strategy::new(config.clone()).unwrap();
+    let noise = strategy.noise_table();
+    let mut state = run(&task, &config, 2, 2);
+    let path = temp_path("resume");
+    checkpoint::save(&path, &toml::to_string(&config).unwrap(), &[&state]).unwrap();
+    let (config2, loaded) = checkpoint::load_es(&path, &task).unwrap();
+    assert_eq!(config2, config);
+    assert!(loaded == state);
+    state = loaded;
+    while state.generation < 4 {
+        state = strategy.step(&task, &state, &noise).0;
+    }
+    assert!(state == straight, "2 + resume + 2 differs from 4 straight");
+    // Same state, same bytes.
+    let c = toml::to_string(&config).unwrap();
+    assert_eq!(
+        checkpoint::encode(&c, &[&state]),
+        checkpoint::encode(&c, &[&straight])
+    );
+}
+
+#[test]
+fn bad_checkpoints_give_clear_errors() {
+    let task = CartPole::new(&[16], 50);
+    let config = small_config();
+    let state = run(&task, &config, 1, 1);
+    let c = toml::to_string(&config).unwrap();
+    let good = checkpoint::encode(&c, &[&state]);
+    let decode = |b: &[u8]| checkpoint::decode(b, "x.ckpt").unwrap_err();
+
+    assert!(matches!(
+        decode(b"hello"),
+        CheckpointError::NotACheckpoint { .. }
+    ));
+    let mut v2 = good.clone();
+    v2[8] = 2;
+    let e = decode(&v2);
+    assert!(
+        matches!(e, CheckpointError::Version { found: 2, .. }),
+        "{e}"
+    );
+    for cut in [12, good.len() / 2, good.len() - 1] {
+        let e = decode(&good[..cut]);
+        assert!(
+            matches!(
+                e,
+                CheckpointError::Truncated { .. } | CheckpointError::Corrupt { .. }
+            ),
+            "cut at {cut}: {e}"
+        );
+        assert!(e.to_string().contains("x.ckpt"));
+    }
+    let mut flipped = good.clone();
+    let mid = good.len() / 2;
+    flipped[mid] ^= 0x10;
+    assert!(matches!(decode(&flipped), CheckpointError::Corrupt { .. }));
+
+    // A checkpoint of another task: wrong parameter count.
+    let path = temp_path("mismatch");
+    checkpoint::save(&path, &c, &[&state]).unwrap();
+    let other = CartPole::new(&[8], 50);
+    let e = checkpoint::load_es(&path, &other).unwrap_err().to_string();
+    assert!(e.contains("theta") && e.contains("parameters"), "{e}");
+    let e = checkpoint::load_es(&path.with_file_name("missing.ckpt"), &task)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("missing.ckpt"), "{e}");
+}
+
+/// A save killed before its rename leaves only a stray temporary file: the
+/// last good checkpoint still loads, and the next save replaces it whole.
+#[test]
+fn an_interrupted_save_keeps_the_last_good_checkpoint() {
+    let task = Sphere::new(10);
+    let config = small_config();
+    let state = EsState::new(&task, &config);
+    let path = temp_path("atomic");
+    let c = toml::to_string(&config).unwrap();
+    checkpoint::save(&path, &c, &[&state]).unwrap();
+    let before = std::fs::read(&path).unwrap();
+    // What a kill mid-write leaves behind: half a temporary file.
+    let stray = path.with_file_name(format!(".latest.ckpt.tmp{}", std::process::id()));
+    std::fs::write(&stray, &before[..before.len() / 2]).unwrap();
+    assert_eq!(std::fs::read(&path).unwrap(), before);
+    assert!(checkpoint::load_es(&path, &task).is_ok());
+    let mut later = state.clone();
+    later.generation = 9;
+    checkpoint::save(&path, &c, &[&later]).unwrap();
+    assert_eq!(checkpoint::load_es(&path, &task).unwrap().1.generation, 9);
+    // A save that cannot even create its temporary file changes nothing.
+    assert!(
+        checkpoint::save(
+            &path.with_file_name("no-such-folder").join("x.ckpt"),
+            &c,
+            &[&state]
+        )
+        .is_err()
+    );
+    assert_eq!(checkpoint::load_es(&path, &task).unwrap().1.generation, 9);
+}
+
+/// Returns params[0] (fitness of a pair then straddles θ0 symmetrically) and
+/// fails every rollout whose first parameter is above θ0 + σ/2.
+struct Probe {
+    fail_above: f32,
+}
+
+impl Task for Probe {
+    fn num_params(&self) -> usize {
+        3
+    }
+    fn obs_dim(&self) -> usize {
+        0
+    }
+    fn initial_params(&self, _seed: u64) -> Vec<f32> {
+        vec![1.0, 2.0, 3.0]
+    }
+    fn episode(
+        &self,
+        params: &[f32],
+        _ctx: &EpisodeContext,
+        _obs: Option<&mut ObsStats>,
+    ) -> Result<Episode, EpisodeFailure> {
+        if params[0] > self.fail_above {
+            return Err(EpisodeFailure {
+                steps: 7,
+                reason: "probe".into(),
+            });
+        }
+        Ok(Episode {
+            ret: f64::from(params[0]),
+            steps: 1,
+        })
+    }
+}
+
+#[test]
+fn mirrored_pairs_and_failed_rollouts() {
+    let config = EsConfig {
+        population: 200,
+        episodes: 1,
+        noise_table_size: 10_000,
+        obs_fraction: 0.0,
+        ..EsConfig::default()
+    };
+    let strategy = Strategy::new(config.clone()).unwrap();
+    let noise = NoiseTable::new(config.noise_table_size, 3);
+    let task = Probe {
+        fail_above: f32::INFINITY,
+    };
+    let state = EsState::new(&task, &config);
+    let indices = strategy.ask(&state, &noise);
+    let rollouts = evaluate(&task, &config, &state, &noise, &indices);
+    for p in 0..indices.len() {
+        let (plus, minus) = (rollouts[2 * p].fitness, rollouts[2 * p + 1].fitness);
+        assert!(
+            ((plus + minus) / 2.0 - 1.0).abs() < 1e-6,
+            "pair {p}: {plus} {minus}"
+        );
+        let eps0 = f64::from(noise.slice(indices[p], 3)[0]);
+        assert!((plus - 1.0 - 0.02 * eps0).abs() < 1e-6);
+    }
+    // A linear objective: the step raises θ0 and leaves the rest near.
+    let (next, m) = strategy.tell(&state, &noise, &indices, &rollouts);
+    assert!(next.theta[0] > state.theta[0]);
+    assert_eq!(m.failed_rollouts, 0);
+
+    let task = Probe { fail_above: 1.01 };
+    let rollouts = evaluate(&task, &config, &state, &noise, &indices);
+    let failed = rollouts.iter().filter(|r| r.failed).count() as u64;
+    assert!(failed > 0);
+    assert!(
+        rollouts
+            .iter()
+            .filter(|r| r.failed)
+            .all(|r| r.fitness.is_nan() && r.steps == 7)
+    );
+    let (next, m) = strategy.tell(&state, &noise, &indices, &rollouts);
+    assert_eq!(m.failed_rollouts, failed);
+    assert_eq!(next.failed_rollouts, failed);
+    // Failures rank lowest: the update now pushes θ0 down, away from them.
+    assert!(next.theta[0] < state.theta[0]);
+    assert!(m.fitness_max <= 1.01);
+}
+
+#[test]
+fn config_errors_name_the_field() {
+    let bad = |c: EsConfig| Strategy::new(c).unwrap_err().field;
+    let d = EsConfig::default;
+    assert_eq!(
+        bad(EsConfig {
+            population: 7,
+            ..d()
+        }),
+        "population"
+    );
+    assert_eq!(bad(EsConfig { sigma: 0.0, ..d() }), "sigma");
+    assert_eq!(bad(EsConfig { beta2: 1.0, ..d() }), "beta2");
+    assert_eq!(
+        bad(EsConfig {
+            obs_fraction: 2.0,
+            ..d()
+        }),
+        "obs_fraction"
+    );
+    let e = toml::from_str::<EsConfig>("sigmaa = 0.1")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("sigmaa"), "{e}");
+}
