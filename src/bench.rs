@@ -124,3 +124,117 @@ fn mujoco_bench(steps: usize) -> Result<f64> {
         .as_f64()
         .context("mujoco_bench.py: no env_steps_per_s")
 }
+
+/// Result of `shes bench noise`.
+#[derive(Debug, Serialize)]
+pub struct NoiseBench {
+    pub noise_table_values: usize,
+    /// Seconds to build the full table (median).
+    pub noise_table_build_s: f64,
+    pub threads: usize,
+}
+
+/// Builds the noise table `runs` times on the current rayon pool.
+pub fn noise(size: usize, runs: usize) -> NoiseBench {
+    let times: Vec<f64> = (0..runs)
+        .map(|_| {
+            let start = Instant::now();
+            let table = crate::es::NoiseTable::new(size, 123);
+            let t = start.elapsed().as_secs_f64();
+            std::hint::black_box(table.len());
+            t
+        })
+        .collect();
+    NoiseBench {
+        noise_table_values: size,
+        noise_table_build_s: median(&times),
+        threads: rayon::current_num_threads(),
+    }
+}
+
+/// Result of `shes bench mlp`.
+#[derive(Debug, Serialize)]
+pub struct MlpBench {
+    pub mlp_shape: Vec<usize>,
+    /// Microseconds per forward pass (median of the runs), one thread.
+    pub mlp_forward_us: f64,
+}
+
+/// Times the 30 → 256 → 256 → 8 forward pass.
+pub fn mlp(runs: usize) -> MlpBench {
+    let mlp = crate::policy::Mlp::new(30, &[256, 256], 8, 30.0);
+    let params = mlp.init(1);
+    let mut scratch = mlp.scratch();
+    let input: Vec<f32> = (0..30).map(|i| (i as f32 * 0.1).sin()).collect();
+    let mut out = [0.0f32; 8];
+    let calls = 20_000;
+    let per_call: Vec<f64> = (0..runs)
+        .map(|_| {
+            let start = Instant::now();
+            for _ in 0..calls {
+                mlp.forward(
+                    std::hint::black_box(&params),
+                    std::hint::black_box(&input),
+                    &mut scratch,
+                    &mut out,
+                );
+                std::hint::black_box(&out);
+            }
+            start.elapsed().as_secs_f64() * 1e6 / calls as f64
+        })
+        .collect();
+    MlpBench {
+        mlp_shape: vec![30, 256, 256, 8],
+        mlp_forward_us: median(&per_call),
+    }
+}
+
+/// Result of `shes bench es`.
+#[derive(Debug, Serialize)]
+pub struct EsBench {
+    pub population: usize,
+    pub params: usize,
+    /// Milliseconds of ask + tell per generation, rollouts excluded (median).
+    pub es_generation_overhead_ms: f64,
+    pub threads: usize,
+}
+
+/// Times ask + tell for the paper's 256 rollouts on a 30 → 256 → 256 → 8
+/// parameter vector (the rollouts' returns are made up: only the update is
+/// timed).
+pub fn es_overhead(runs: usize) -> EsBench {
+    use crate::es::task::Rollout;
+    use crate::es::{EsConfig, EsState, Strategy};
+    let n = crate::policy::Mlp::new(30, &[256, 256], 8, 30.0).num_params();
+    let task = crate::toy::Sphere::new(n);
+    let config = EsConfig {
+        noise_table_size: 20_000_000,
+        ..EsConfig::default()
+    };
+    let strategy = Strategy::new(config.clone()).expect("valid defaults");
+    let noise = crate::es::NoiseTable::new(config.noise_table_size, 1);
+    let state = EsState::new(&task, &config);
+    let rollouts: Vec<Rollout> = (0..config.population)
+        .map(|k| Rollout {
+            fitness: ((k * 7919) % 256) as f64,
+            steps: 500,
+            failed: false,
+            obs: None,
+        })
+        .collect();
+    let times: Vec<f64> = (0..runs)
+        .map(|_| {
+            let start = Instant::now();
+            let indices = strategy.ask(&state, &noise);
+            let (next, _) = strategy.tell(&state, &noise, &indices, &rollouts);
+            std::hint::black_box(next.theta[0]);
+            start.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    EsBench {
+        population: config.population,
+        params: n,
+        es_generation_overhead_ms: median(&times),
+        threads: rayon::current_num_threads(),
+    }
+}

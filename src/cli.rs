@@ -82,9 +82,29 @@ enum Command {
     },
 }
 
-#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq)]
 enum BenchWhat {
+    /// The bare robot's env steps/s (and MuJoCo's, when importable).
     Physics,
+    /// Building the full noise table.
+    Noise,
+    /// The policy forward pass.
+    Mlp,
+    /// A generation's ask + tell, rollouts excluded.
+    Es,
+    /// All of the above.
+    All,
+}
+
+/// Adds a bench result's fields to the JSON report.
+fn extend(
+    report: &mut serde_json::Map<String, serde_json::Value>,
+    result: &impl serde::Serialize,
+) -> Result<()> {
+    if let serde_json::Value::Object(fields) = serde_json::to_value(result)? {
+        report.extend(fields);
+    }
+    Ok(())
 }
 
 pub fn run() -> Result<()> {
@@ -116,39 +136,79 @@ pub fn run() -> Result<()> {
             eprintln!("wrote {} rows to {}", trace_rows.len(), out.display());
         }
         Command::Bench {
-            what: BenchWhat::Physics,
+            what,
             json,
             runs,
             steps,
             solver_iterations,
             robot,
         } => {
-            let model = robot.load()?;
-            let mut config = PhysicsConfig::default();
-            if let Some(n) = solver_iterations {
-                anyhow::ensure!(n >= 1, "--solver-iterations must be at least 1");
-                config.solver_iterations = n;
-            }
-            let b = bench::physics(&model, &config, runs.max(1), steps.max(1))?;
-            if json {
-                println!("{}", serde_json::to_string(&b)?);
-            } else {
-                println!(
-                    "physics (bare robot, random controls, 1 thread, {} solver iteration(s))",
-                    b.solver_iterations
-                );
-                println!(
-                    "  ours    {:>10.0} env steps/s  (median of {} runs of {} steps)",
-                    b.physics_env_steps_per_s,
-                    b.runs_env_steps_per_s.len(),
-                    b.env_steps_per_run
-                );
-                match (b.mujoco_env_steps_per_s, b.ratio_to_mujoco) {
-                    (Some(m), Some(r)) => {
-                        println!("  MuJoCo  {m:>10.0} env steps/s  (ours/MuJoCo = {r:.2})")
-                    }
-                    _ => println!("  MuJoCo  not measured (python3 -c 'import mujoco' fails)"),
+            let runs = runs.max(1);
+            let wants = |w: BenchWhat| what == w || what == BenchWhat::All;
+            let mut report = serde_json::Map::new();
+            if wants(BenchWhat::Physics) {
+                let model = robot.load()?;
+                let mut config = PhysicsConfig::default();
+                if let Some(n) = solver_iterations {
+                    anyhow::ensure!(n >= 1, "--solver-iterations must be at least 1");
+                    config.solver_iterations = n;
                 }
+                let b = bench::physics(&model, &config, runs, steps.max(1))?;
+                if !json {
+                    println!(
+                        "physics (bare robot, random controls, 1 thread, {} solver iteration(s))",
+                        b.solver_iterations
+                    );
+                    println!(
+                        "  ours    {:>10.0} env steps/s  (median of {} runs of {} steps)",
+                        b.physics_env_steps_per_s,
+                        b.runs_env_steps_per_s.len(),
+                        b.env_steps_per_run
+                    );
+                    match (b.mujoco_env_steps_per_s, b.ratio_to_mujoco) {
+                        (Some(m), Some(r)) => {
+                            println!("  MuJoCo  {m:>10.0} env steps/s  (ours/MuJoCo = {r:.2})")
+                        }
+                        _ => println!("  MuJoCo  not measured (python3 -c 'import mujoco' fails)"),
+                    }
+                }
+                extend(&mut report, &b)?;
+            }
+            if wants(BenchWhat::Noise) {
+                let b = bench::noise(crate::es::noise::DEFAULT_SIZE, runs.min(3));
+                if !json {
+                    println!(
+                        "noise table: {} values built in {:.2} s on {} thread(s) (median of {})",
+                        b.noise_table_values,
+                        b.noise_table_build_s,
+                        b.threads,
+                        runs.min(3)
+                    );
+                }
+                extend(&mut report, &b)?;
+            }
+            if wants(BenchWhat::Mlp) {
+                let b = bench::mlp(runs);
+                if !json {
+                    println!(
+                        "mlp forward 30-256-256-8: {:.2} µs (median of {runs} runs of 20,000 calls, 1 thread)",
+                        b.mlp_forward_us
+                    );
+                }
+                extend(&mut report, &b)?;
+            }
+            if wants(BenchWhat::Es) {
+                let b = bench::es_overhead(runs.max(5));
+                if !json {
+                    println!(
+                        "es ask+tell, {} rollouts, {} params: {:.2} ms on {} thread(s) (median)",
+                        b.population, b.params, b.es_generation_overhead_ms, b.threads
+                    );
+                }
+                extend(&mut report, &b)?;
+            }
+            if json {
+                println!("{}", serde_json::Value::Object(report));
             }
         }
     }

@@ -171,3 +171,22 @@ fn bench_physics_prints_json() {
     let v: serde_json::Value = serde_json::from_slice(&result.stdout).expect("one JSON object");
     assert!(v["physics_env_steps_per_s"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn bench_mlp_and_es_print_their_figures() {
+    let result = shes()
+        .args(["bench", "mlp", "--json", "--runs", "1"])
+        .output()
+        .unwrap();
+    assert!(result.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    assert!(v["mlp_forward_us"].as_f64().unwrap() > 0.0);
+    let result = shes()
+        .args(["bench", "es", "--json", "--runs", "1"])
+        .output()
+        .unwrap();
+    assert!(result.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    assert!(v["es_generation_overhead_ms"].as_f64().unwrap() > 0.0);
+    assert_eq!(v["population"], 256);
+}

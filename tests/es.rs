@@ -2,7 +2,7 @@
 //! deterministic across thread counts, and checkpoints resume exactly.
 
 use shes::es::checkpoint::{self, CheckpointError};
-use shes::es::task::{Episode, EpisodeContext, EpisodeFailure, evaluate};
+use shes::es::task::{Episode, EpisodeContext, EpisodeFailure, evaluate, evaluate_center};
 use shes::es::{EsConfig, EsState, NoiseTable, Strategy, Task};
 use shes::policy::ObsStats;
 use shes::toy::{CartPole, Sphere};
@@ -75,8 +75,19 @@ fn balances_a_cart_pole() {
         state = next;
     }
     let first = first.unwrap();
-    println!("cart-pole: mean fitness {first:.1} -> {last:.1} steps in 30 generations");
+    let center: Vec<f64> = evaluate_center(&task, &state, 10, 99)
+        .into_iter()
+        .map(|e| e.unwrap().ret)
+        .collect();
+    let center_mean = center.iter().sum::<f64>() / 10.0;
+    println!(
+        "cart-pole: mean fitness {first:.1} -> {last:.1} steps in 30 generations; unperturbed policy, no action noise: {center_mean:.1}"
+    );
     assert!(last > 3.0 * first && last > 150.0, "{first} -> {last}");
+    assert!(
+        center_mean > 150.0,
+        "the unperturbed policy balances too: {center:?}"
+    );
 }
 
 #[test]
@@ -311,4 +322,30 @@ fn config_errors_name_the_field() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("sigmaa"), "{e}");
+}
+
+/// FNV-1a over the exact bits of some f32s.
+fn bits_hash(values: &[f32]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for v in values {
+        for b in v.to_bits().to_le_bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    h
+}
+
+/// Pins the exact bits of the noise table and of three generations of
+/// cart-pole training (MLP, tanh, ranks, Adam, observation statistics), so
+/// that a platform, dependency or code change that alters them shows here.
+/// Regenerate only for an intended change, and say so in the commit.
+#[test]
+fn training_matches_golden_hashes() {
+    let noise = NoiseTable::new(3_000_000, 123);
+    let table_hash = bits_hash(noise.slice(0, noise.len()));
+    let task = CartPole::new(&[16], 200);
+    let state = run(&task, &small_config(), 3, 2);
+    let theta_hash = bits_hash(&state.theta);
+    assert_eq!((table_hash, theta_hash), (0xc63d_227e_6f10_13a7, 0x3784_f4b9_b215_4405), "new hashes: ({table_hash:#018x}, {theta_hash:#018x})");
 }

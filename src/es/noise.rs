@@ -34,19 +34,22 @@ pub fn derive_seed(seed: u64, index: u64) -> u64 {
 
 fn fill_chunk(seed: u64, chunk_index: usize, out: &mut [f32]) {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(derive_seed(seed, chunk_index as u64));
+    // 24-bit uniforms on (-1, 1), two from each 64-bit draw.
+    const SCALE: f32 = 1.0 / (1u32 << 23) as f32;
     let mut i = 0;
     while i < out.len() {
-        // Marsaglia polar: two uniforms in the unit disc give two normals.
-        let u: f64 = rng.random::<f64>() * 2.0 - 1.0;
-        let v: f64 = rng.random::<f64>() * 2.0 - 1.0;
+        // Marsaglia polar: a point in the unit disc gives two normals.
+        let bits: u64 = rng.random();
+        let u = ((bits >> 40) as f32) * SCALE - 1.0;
+        let v = (((bits >> 8) & 0xFF_FFFF) as f32) * SCALE - 1.0;
         let s = u * u + v * v;
         if s >= 1.0 || s == 0.0 {
             continue;
         }
-        let factor = (-2.0 * libm::log(s) / s).sqrt();
-        out[i] = (u * factor) as f32;
+        let factor = (-2.0 * libm::logf(s) / s).sqrt();
+        out[i] = u * factor;
         if i + 1 < out.len() {
-            out[i + 1] = (v * factor) as f32;
+            out[i + 1] = v * factor;
         }
         i += 2;
     }

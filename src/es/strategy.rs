@@ -82,7 +82,7 @@ impl EsConfig {
                 message: message.into(),
             })
         };
-        if self.population < 2 || self.population % 2 != 0 {
+        if self.population < 2 || !self.population.is_multiple_of(2) {
             return bad("population", "must be even and at least 2 (mirrored pairs)");
         }
         if self.episodes == 0 {

@@ -85,63 +85,67 @@ fn records_obs(config: &EsConfig, generation: u64, rollout: u64) -> bool {
     rng.random::<f64>() < config.obs_fraction
 }
 
-/// Runs rollout `k` of a generation: parameters θ + sign·σ·ε.
-pub fn rollout<T: Task>(
-    task: &T,
-    config: &EsConfig,
-    state: &EsState,
-    noise: &NoiseTable,
-    indices: &[usize],
-    obs_norm: &ObsNorm,
-    k: usize,
-    params: &mut Vec<f32>,
-) -> Rollout {
-    let n = state.theta.len();
-    let eps = noise.slice(indices[k / 2], n);
-    let sign = if k % 2 == 0 {
-        config.sigma
-    } else {
-        -config.sigma
-    };
-    params.clear();
-    params.extend(state.theta.iter().zip(eps).map(|(t, e)| t + sign * e));
-    let mut obs =
-        records_obs(config, state.generation, k as u64).then(|| ObsStats::zeros(task.obs_dim()));
-    let mut total = 0.0;
-    let mut steps = 0;
-    let mut failed = false;
-    for e in 0..config.episodes {
-        let ctx = EpisodeContext {
-            seed: episode_seed(config.seed, state.generation, k as u64, e as u64),
-            obs_norm,
-            action_noise: config.action_noise,
+/// What every rollout of one generation shares.
+pub struct Generation<'a> {
+    pub config: &'a EsConfig,
+    pub state: &'a EsState,
+    pub noise: &'a NoiseTable,
+    /// Noise index of each mirrored pair.
+    pub indices: &'a [usize],
+    /// The statistics frozen at the generation's start.
+    pub obs_norm: ObsNorm,
+}
+
+impl Generation<'_> {
+    /// Runs rollout `k`: parameters θ + σε for even k, θ − σε for odd k, of
+    /// pair k / 2; `params` is a reusable buffer.
+    pub fn rollout<T: Task>(&self, task: &T, k: usize, params: &mut Vec<f32>) -> Rollout {
+        let (config, state) = (self.config, self.state);
+        let eps = self.noise.slice(self.indices[k / 2], state.theta.len());
+        let sign = if k.is_multiple_of(2) {
+            config.sigma
+        } else {
+            -config.sigma
         };
-        match task.episode(params, &ctx, obs.as_mut()) {
-            Ok(ep) if ep.ret.is_finite() => {
-                total += ep.ret;
-                steps += ep.steps;
-            }
-            Ok(ep) => {
-                steps += ep.steps;
-                failed = true;
-                break;
-            }
-            Err(f) => {
-                steps += f.steps;
-                failed = true;
-                break;
+        params.clear();
+        params.extend(state.theta.iter().zip(eps).map(|(t, e)| t + sign * e));
+        let mut obs = records_obs(config, state.generation, k as u64)
+            .then(|| ObsStats::zeros(task.obs_dim()));
+        let mut total = 0.0;
+        let mut steps = 0;
+        let mut failed = false;
+        for e in 0..config.episodes {
+            let ctx = EpisodeContext {
+                seed: episode_seed(config.seed, state.generation, k as u64, e as u64),
+                obs_norm: &self.obs_norm,
+                action_noise: config.action_noise,
+            };
+            match task.episode(params, &ctx, obs.as_mut()) {
+                Ok(ep) => {
+                    steps += ep.steps;
+                    if !ep.ret.is_finite() {
+                        failed = true;
+                        break;
+                    }
+                    total += ep.ret;
+                }
+                Err(f) => {
+                    steps += f.steps;
+                    failed = true;
+                    break;
+                }
             }
         }
-    }
-    Rollout {
-        fitness: if failed {
-            f64::NAN
-        } else {
-            total / config.episodes as f64
-        },
-        steps,
-        failed,
-        obs: if failed { None } else { obs },
+        Rollout {
+            fitness: if failed {
+                f64::NAN
+            } else {
+                total / config.episodes as f64
+            },
+            steps,
+            failed,
+            obs: if failed { None } else { obs },
+        }
     }
 }
 
@@ -154,11 +158,39 @@ pub fn evaluate<T: Task>(
     noise: &NoiseTable,
     indices: &[usize],
 ) -> Vec<Rollout> {
-    let obs_norm = state.obs.normaliser();
+    let generation = Generation {
+        config,
+        state,
+        noise,
+        indices,
+        obs_norm: state.obs.normaliser(),
+    };
     (0..2 * indices.len())
         .into_par_iter()
-        .map_init(Vec::new, |params, k| {
-            rollout(task, config, state, noise, indices, &obs_norm, k, params)
+        .map_init(Vec::new, |params, k| generation.rollout(task, k, params))
+        .collect()
+}
+
+/// Returns of `episodes` episodes of the unperturbed parameters θ with no
+/// action noise (the evaluation protocol), in parallel, in episode order.
+/// Episode e uses seed `episode_seed(seed, u64::MAX, 0, e)`, apart from
+/// every training seed of the same run seed.
+pub fn evaluate_center<T: Task>(
+    task: &T,
+    state: &EsState,
+    episodes: usize,
+    seed: u64,
+) -> Vec<Result<Episode, EpisodeFailure>> {
+    let obs_norm = state.obs.normaliser();
+    (0..episodes)
+        .into_par_iter()
+        .map(|e| {
+            let ctx = EpisodeContext {
+                seed: episode_seed(seed, u64::MAX, 0, e as u64),
+                obs_norm: &obs_norm,
+                action_noise: 0.0,
+            };
+            task.episode(&state.theta, &ctx, None)
         })
         .collect()
 }

@@ -109,7 +109,25 @@ impl Mlp {
             offset += n_in * n_out + n_out;
             let y_out = &mut y[..n_out];
             y_out.copy_from_slice(bias);
-            for (xi, row) in x[..n_in].iter().zip(weights.chunks_exact(n_out)) {
+            // Four inputs per pass over y, added left to right: the same sums,
+            // in the same order, as one input at a time, with a quarter of
+            // the loads and stores of y.
+            let mut rows = weights.chunks_exact(4 * n_out);
+            let mut xs = x[..n_in].chunks_exact(4);
+            for (x4, w4) in (&mut xs).zip(&mut rows) {
+                let (w0, rest) = w4.split_at(n_out);
+                let (w1, rest) = rest.split_at(n_out);
+                let (w2, w3) = rest.split_at(n_out);
+                for j in 0..n_out {
+                    y_out[j] =
+                        y_out[j] + x4[0] * w0[j] + x4[1] * w1[j] + x4[2] * w2[j] + x4[3] * w3[j];
+                }
+            }
+            for (xi, row) in xs
+                .remainder()
+                .iter()
+                .zip(rows.remainder().chunks_exact(n_out))
+            {
                 for (yj, wj) in y_out.iter_mut().zip(row) {
                     *yj += xi * wj;
                 }
