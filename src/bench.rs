@@ -160,12 +160,19 @@ pub struct MlpBench {
     pub mlp_forward_us: f64,
 }
 
+/// The policy of the benches: the Ant Gather primitive's shape, 30 inputs,
+/// 256 × 256, 8 torques; its parameters and an input.
+pub fn mlp_fixture() -> (crate::policy::Mlp, Vec<f32>, Vec<f32>) {
+    let mlp = crate::policy::Mlp::new(30, &crate::policy::DEFAULT_HIDDEN, 8, 30.0);
+    let params = mlp.init(1);
+    let input = (0..30).map(|i| (i as f32 * 0.1).sin()).collect();
+    (mlp, params, input)
+}
+
 /// Times the 30 → 256 → 256 → 8 forward pass.
 pub fn mlp(runs: usize) -> MlpBench {
-    let mlp = crate::policy::Mlp::new(30, &[256, 256], 8, 30.0);
-    let params = mlp.init(1);
+    let (mlp, params, input) = mlp_fixture();
     let mut scratch = mlp.scratch();
-    let input: Vec<f32> = (0..30).map(|i| (i as f32 * 0.1).sin()).collect();
     let mut out = [0.0f32; 8];
     let calls = 20_000;
     let per_call: Vec<f64> = (0..runs)
@@ -199,41 +206,71 @@ pub struct EsBench {
     pub threads: usize,
 }
 
-/// Times ask + tell for the paper's 256 rollouts on a 30 → 256 → 256 → 8
-/// parameter vector (the rollouts' returns are made up: only the update is
-/// timed).
+/// A generation's update without its rollouts: the paper's 256 rollouts on
+/// a 30 → 256 → 256 → 8 parameter vector, with made-up returns.
+pub struct EsFixture {
+    pub strategy: crate::es::Strategy,
+    pub noise: crate::es::NoiseTable,
+    pub state: crate::es::EsState,
+    pub rollouts: Vec<crate::es::task::Rollout>,
+}
+
+impl EsFixture {
+    pub fn new() -> EsFixture {
+        use crate::es::{EsConfig, EsState, Strategy, task::Rollout};
+        let task = crate::toy::Sphere::new(mlp_fixture().0.num_params());
+        let config = EsConfig {
+            noise_table_size: 20_000_000,
+            ..EsConfig::default()
+        };
+        let strategy = Strategy::new(config.clone()).expect("valid defaults");
+        let noise = crate::es::NoiseTable::new(config.noise_table_size, 1);
+        let state = EsState::new(&task, &config);
+        let rollouts = (0..config.population)
+            .map(|k| Rollout {
+                fitness: ((k * 7919) % 256) as f64,
+                steps: 500,
+                failed: false,
+                obs: None,
+            })
+            .collect();
+        EsFixture {
+            strategy,
+            noise,
+            state,
+            rollouts,
+        }
+    }
+
+    /// One ask + tell; returns the gradient norm (to keep the work alive).
+    pub fn update(&self) -> f64 {
+        let indices = self.strategy.ask(&self.state, &self.noise);
+        self.strategy
+            .tell(&self.state, &self.noise, &indices, &self.rollouts)
+            .1
+            .grad_norm
+    }
+}
+
+impl Default for EsFixture {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Times [`EsFixture::update`].
 pub fn es_overhead(runs: usize) -> EsBench {
-    use crate::es::task::Rollout;
-    use crate::es::{EsConfig, EsState, Strategy};
-    let n = crate::policy::Mlp::new(30, &[256, 256], 8, 30.0).num_params();
-    let task = crate::toy::Sphere::new(n);
-    let config = EsConfig {
-        noise_table_size: 20_000_000,
-        ..EsConfig::default()
-    };
-    let strategy = Strategy::new(config.clone()).expect("valid defaults");
-    let noise = crate::es::NoiseTable::new(config.noise_table_size, 1);
-    let state = EsState::new(&task, &config);
-    let rollouts: Vec<Rollout> = (0..config.population)
-        .map(|k| Rollout {
-            fitness: ((k * 7919) % 256) as f64,
-            steps: 500,
-            failed: false,
-            obs: None,
-        })
-        .collect();
+    let fixture = EsFixture::new();
     let times: Vec<f64> = (0..runs)
         .map(|_| {
             let start = Instant::now();
-            let indices = strategy.ask(&state, &noise);
-            let (next, _) = strategy.tell(&state, &noise, &indices, &rollouts);
-            std::hint::black_box(next.theta[0]);
+            std::hint::black_box(fixture.update());
             start.elapsed().as_secs_f64() * 1e3
         })
         .collect();
     EsBench {
-        population: config.population,
-        params: n,
+        population: fixture.strategy.config.population,
+        params: fixture.state.theta.len(),
         es_generation_overhead_ms: median(&times),
         threads: rayon::current_num_threads(),
     }

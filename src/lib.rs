@@ -12,11 +12,13 @@
 //!   strategy (ask/tell), parallel evaluation, checkpoints;
 //! - [`toy`]: small problems to test the optimiser on;
 //! - [`bench`]: throughput measurements;
+//! - [`fsutil`]: atomic file writes;
 //! - [`cli`]: the `shes` command.
 
 pub mod bench;
 pub mod cli;
 pub mod es;
+pub mod fsutil;
 pub mod physics;
 pub mod policy;
 pub mod robot;

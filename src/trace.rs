@@ -133,7 +133,8 @@ pub fn write_csv(path: &Path, nq: usize, nv: usize, rows: &[Vec<f64>]) -> Result
         }
         out.push('\n');
     }
-    write_atomically(path, out.as_bytes())
+    crate::fsutil::write_atomically(path, out.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// Shortest round-trip form, in exponent notation for tiny and huge values
@@ -164,30 +165,4 @@ pub fn read_csv(path: &Path) -> Result<Vec<Vec<f64>>> {
         rows.push(row);
     }
     Ok(rows)
-}
-
-/// Writes `bytes` to a temporary file beside `path`, then renames it over
-/// `path`: a reader never sees half a file, and a failure leaves the old one.
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
-    use std::io::Write;
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .with_context(|| format!("{} has no file name", path.display()))?;
-    let tmp = dir.join(format!(
-        ".{}.tmp{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let mut f =
-        std::fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
-    f.write_all(bytes)
-        .and_then(|_| f.sync_all())
-        .with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))?;
-    Ok(())
 }

@@ -21,21 +21,32 @@ fn data(name: &str) -> PathBuf {
         .join(name)
 }
 
+/// Runs `shes trace` on a committed control file from a committed start
+/// pose and returns the trace file's text.
+fn trace(controls: &str, qpos_file: &str, fixed_base: bool, out: &std::path::Path) -> String {
+    let q = std::fs::read_to_string(data(qpos_file)).unwrap();
+    let mut cmd = shes();
+    cmd.args(["trace", "--controls"])
+        .arg(data(controls))
+        .arg("--out")
+        .arg(out)
+        .args(["--init-qpos", q.trim()]);
+    if fixed_base {
+        cmd.arg("--fixed-base");
+    }
+    assert!(cmd.status().unwrap().success());
+    std::fs::read_to_string(out).unwrap()
+}
+
 #[test]
 fn trace_writes_one_row_per_env_step() {
     let dir = temp_dir("trace");
-    let out = dir.join("t.csv");
-    let q = std::fs::read_to_string(data("start_qpos.txt")).unwrap();
-    let status = shes()
-        .args(["trace", "--controls"])
-        .arg(data("settle.controls.csv"))
-        .arg("--out")
-        .arg(&out)
-        .args(["--init-qpos", q.trim()])
-        .status()
-        .unwrap();
-    assert!(status.success());
-    let text = std::fs::read_to_string(&out).unwrap();
+    let text = trace(
+        "settle.controls.csv",
+        "start_qpos.txt",
+        false,
+        &dir.join("t.csv"),
+    );
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     assert_eq!(header.len(), 1 + 15 + 14);
@@ -58,19 +69,13 @@ fn trace_writes_one_row_per_env_step() {
 #[test]
 fn trace_is_identical_across_processes() {
     let dir = temp_dir("twice");
-    let q = std::fs::read_to_string(data("start_qpos.txt")).unwrap();
     let run = |name: &str| {
-        let out = dir.join(name);
-        let status = shes()
-            .args(["trace", "--controls"])
-            .arg(data("trot.controls.csv"))
-            .arg("--out")
-            .arg(&out)
-            .args(["--init-qpos", q.trim()])
-            .status()
-            .unwrap();
-        assert!(status.success());
-        std::fs::read(&out).unwrap()
+        trace(
+            "trot.controls.csv",
+            "start_qpos.txt",
+            false,
+            &dir.join(name),
+        )
     };
     let (a, b) = (run("a.csv"), run("b.csv"));
     assert_eq!(a.len(), b.len());
@@ -80,18 +85,12 @@ fn trace_is_identical_across_processes() {
 #[test]
 fn trace_with_fixed_base_holds_the_root() {
     let dir = temp_dir("fixed");
-    let out = dir.join("t.csv");
-    let q = std::fs::read_to_string(data("fixed_base_qpos.txt")).unwrap();
-    let status = shes()
-        .args(["trace", "--fixed-base", "--controls"])
-        .arg(data("fixed_sine.controls.csv"))
-        .arg("--out")
-        .arg(&out)
-        .args(["--init-qpos", q.trim()])
-        .status()
-        .unwrap();
-    assert!(status.success());
-    let text = std::fs::read_to_string(&out).unwrap();
+    let text = trace(
+        "fixed_sine.controls.csv",
+        "fixed_base_qpos.txt",
+        true,
+        &dir.join("t.csv"),
+    );
     for line in text.lines().skip(1) {
         let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
         assert_eq!(&v[1..8], &[0.0, 0.0, 1.5, 1.0, 0.0, 0.0, 0.0]);

@@ -347,5 +347,9 @@ fn training_matches_golden_hashes() {
     let task = CartPole::new(&[16], 200);
     let state = run(&task, &small_config(), 3, 2);
     let theta_hash = bits_hash(&state.theta);
-    assert_eq!((table_hash, theta_hash), (0xc63d_227e_6f10_13a7, 0x3784_f4b9_b215_4405), "new hashes: ({table_hash:#018x}, {theta_hash:#018x})");
+    assert_eq!(
+        (table_hash, theta_hash),
+        (0xc63d_227e_6f10_13a7, 0x3784_f4b9_b215_4405),
+        "new hashes: ({table_hash:#018x}, {theta_hash:#018x})"
+    );
 }

@@ -9,7 +9,8 @@
 //! config and the state, never on the clock or the thread count.
 //!
 //! Writing goes to a temporary file beside the target, fsynced, then renamed
-//! over it: a kill at any moment leaves either the old or the new file whole.
+//! over it ([`crate::fsutil`]): a kill at any moment leaves either the old or
+//! the new file whole.
 
 use std::path::Path;
 
@@ -276,31 +277,14 @@ pub fn decode(bytes: &[u8], path: &str) -> Result<(String, Vec<EsState>), Checkp
     Ok((config, states))
 }
 
-/// Writes a checkpoint atomically (temp file, fsync, rename, fsync folder).
+/// Writes a checkpoint atomically ([`crate::fsutil::write_atomically`]).
 pub fn save(path: &Path, config_toml: &str, states: &[&EsState]) -> Result<(), CheckpointError> {
-    use std::io::Write;
-    let io = |source| CheckpointError::Io {
-        path: path.display().to_string(),
-        source,
-    };
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "checkpoint".into());
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    let mut f = std::fs::File::create(&tmp).map_err(io)?;
-    f.write_all(&encode(config_toml, states)).map_err(io)?;
-    f.sync_all().map_err(io)?;
-    drop(f);
-    std::fs::rename(&tmp, path).map_err(io)?;
-    if let Ok(d) = std::fs::File::open(dir) {
-        let _ = d.sync_all(); // best effort: not every platform syncs folders
-    }
-    Ok(())
+    crate::fsutil::write_atomically(path, &encode(config_toml, states)).map_err(|source| {
+        CheckpointError::Io {
+            path: path.display().to_string(),
+            source,
+        }
+    })
 }
 
 /// Reads a one-policy ES checkpoint for `task`: its config and state,
