@@ -4,6 +4,9 @@
 //! - [`robot`]: the robot description (URDF + parameters file) as plain data;
 //! - [`physics`]: that robot on Rapier, stepped and read out in MuJoCo's
 //!   `qpos`/`qvel` conventions;
+//! - [`scene`]: the Ant Maze and Ant Gather layouts, as data;
+//! - [`sensors`]: the Gather food and poison range sensors;
+//! - [`env`]: the environments (Gymnasium-shaped `reset`/`step`);
 //! - [`trace`]: open-loop control files in, state traces out (the validation
 //!   path against MuJoCo);
 //! - [`policy`]: the tanh MLP over a flat parameter vector and the running
@@ -17,10 +20,13 @@
 
 pub mod bench;
 pub mod cli;
+pub mod env;
 pub mod es;
 pub mod fsutil;
 pub mod physics;
 pub mod policy;
 pub mod robot;
+pub mod scene;
+pub mod sensors;
 pub mod toy;
 pub mod trace;

@@ -143,6 +143,13 @@ pub struct ConfigError {
     pub message: String,
 }
 
+/// An axis-aligned fixed box in the world (a wall block), in metres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StaticBox {
+    pub center: [f64; 3],
+    pub half_extents: [f64; 3],
+}
+
 /// Whether the root moves freely (the normal case) or is welded in place.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Base {
@@ -337,6 +344,16 @@ impl World {
     /// `config` must pass [`PhysicsConfig::validate`] (checked in debug
     /// builds); a config from a file is validated where it is read.
     pub fn new(model: &RobotModel, config: &PhysicsConfig, base: Base) -> World {
+        Self::with_walls(model, config, base, &[])
+    }
+
+    /// As [`World::new`], with fixed boxes (a scene's walls) on the floor.
+    pub fn with_walls(
+        model: &RobotModel,
+        config: &PhysicsConfig,
+        base: Base,
+        walls: &[StaticBox],
+    ) -> World {
         debug_assert_eq!(config.validate(), Ok(()));
         let mut physics = PhysicsWorld {
             gravity: Vector::new(0.0, 0.0, config.gravity as f32),
@@ -366,6 +383,21 @@ impl World {
             ))
             .build();
         physics.colliders.insert(floor);
+        for wall in walls {
+            let [hx, hy, hz] = wall.half_extents.map(|h| h as f32);
+            let [x, y, z] = wall.center.map(|c| c as f32);
+            let collider = ColliderBuilder::cuboid(hx, hy, hz)
+                .translation(Vector::new(x, y, z))
+                .friction(friction)
+                .contact_skin(skin)
+                .collision_groups(InteractionGroups::new(
+                    SCENE_GROUP,
+                    ROBOT_GROUP,
+                    InteractionTestMode::And,
+                ))
+                .build();
+            physics.colliders.insert(collider);
+        }
 
         // Link poses at the start configuration (hinges at 0); a hinge's
         // parent always comes before its child.
@@ -681,14 +713,38 @@ impl World {
         }
     }
 
+    /// The root's position (m) and yaw (rad): the angle of its x axis in
+    /// the floor plane, atan2(y, x) of the rotated unit x vector.
+    pub fn root_pose_2d(&self) -> ([f64; 3], f64) {
+        let p = self.physics.bodies[self.root].position();
+        let x_axis = p.rotation * Vector::X;
+        let t = p.translation;
+        (
+            [f64::from(t.x), f64::from(t.y), f64::from(t.z)],
+            libm::atan2(f64::from(x_axis.y), f64::from(x_axis.x)),
+        )
+    }
+
+    /// The axis-aligned box (min, max corners, m) around every robot shape.
+    pub fn robot_bounds(&self) -> ([f64; 3], [f64; 3]) {
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for &link in &self.links {
+            for &c in self.physics.bodies[link].colliders() {
+                let aabb = self.physics.colliders[c].compute_aabb();
+                for k in 0..3 {
+                    lo[k] = lo[k].min(f64::from(aabb.mins[k]));
+                    hi[k] = hi[k].max(f64::from(aabb.maxs[k]));
+                }
+            }
+        }
+        (lo, hi)
+    }
+
     /// Height of the robot's lowest surface point (m): below 0 it penetrates
     /// the floor.
     pub fn lowest_point(&self) -> f64 {
-        self.links
-            .iter()
-            .flat_map(|&link| self.physics.bodies[link].colliders())
-            .map(|&c| f64::from(self.physics.colliders[c].compute_aabb().mins.z))
-            .fold(f64::INFINITY, f64::min)
+        self.robot_bounds().0[2]
     }
 
     /// The state, freshly allocated (for tools and tests; hot loops use

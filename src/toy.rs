@@ -111,7 +111,7 @@ impl Task for CartPole {
                 .forward(params, &input, &mut scratch, &mut force);
             let f = force[0] + ctx.action_noise * standard_normal(&mut rng);
             let [x, x_dot, th, th_dot] = s;
-            let (sin, cos) = (th.sin(), th.cos());
+            let (sin, cos) = (libm::sinf(th), libm::cosf(th)); // portable: same bits everywhere
             let total = M_CART + M_POLE;
             let temp = (f + M_POLE * HALF_LENGTH * th_dot * th_dot * sin) / total;
             let th_acc =

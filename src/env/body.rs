@@ -1,0 +1,100 @@
+//! The Ant's part of every scene's observation and reset.
+
+use rand::{RngExt, rngs::Xoshiro256PlusPlus};
+
+use crate::physics::{Base, PhysicsConfig, PhysicsError, StaticBox, World};
+use crate::policy::mlp::standard_normal;
+use crate::robot::RobotModel;
+use crate::scene::Start;
+
+/// Joint velocities in observations are clamped to ±10, as in the reference.
+pub const QVEL_CLAMP: f64 = 10.0;
+
+/// The robot in a scene's walls, with its state buffers.
+pub struct AntBody {
+    robot: RobotModel,
+    physics: PhysicsConfig,
+    walls: Vec<StaticBox>,
+    world: World,
+    pub qpos: Vec<f64>,
+    pub qvel: Vec<f64>,
+}
+
+impl AntBody {
+    pub fn new(robot: RobotModel, physics: PhysicsConfig, walls: Vec<StaticBox>) -> AntBody {
+        let world = World::with_walls(&robot, &physics, Base::Free, &walls);
+        AntBody {
+            qpos: robot.reference_qpos(),
+            qvel: vec![0.0; robot.nv()],
+            robot,
+            physics,
+            walls,
+            world,
+        }
+    }
+
+    /// Size of [`AntBody::write_obs`]'s output: qpos then clamped qvel.
+    pub fn obs_size(&self) -> usize {
+        self.robot.nq() + self.robot.nv()
+    }
+
+    pub fn num_controls(&self) -> usize {
+        self.robot.actuators.len()
+    }
+
+    /// A fresh world at the scene's start pose (hinges 0); with
+    /// `reset_noise`, HIRO's: qpos + U(−0.1, 0.1), qvel + N(0, 0.1).
+    pub fn reset(&mut self, start: &Start, rng: &mut Xoshiro256PlusPlus) {
+        self.world = World::with_walls(&self.robot, &self.physics, Base::Free, &self.walls);
+        let mut qpos = self.robot.reference_qpos();
+        qpos[..3].copy_from_slice(&start.position);
+        let mut qvel = vec![0.0; self.robot.nv()];
+        if start.reset_noise {
+            for q in &mut qpos {
+                *q += rng.random_range(-0.1..0.1);
+            }
+            for v in &mut qvel {
+                *v += 0.1 * f64::from(standard_normal(rng));
+            }
+        }
+        self.world
+            .set_state(&qpos, &qvel)
+            .expect("sizes from the model");
+        self.read_state();
+    }
+
+    pub fn step(&mut self, action: &[f64]) -> Result<(), PhysicsError> {
+        let result = self.world.step(action);
+        self.read_state();
+        result
+    }
+
+    fn read_state(&mut self) {
+        self.world.write_qpos(&mut self.qpos);
+        self.world.write_qvel(&mut self.qvel);
+    }
+
+    /// Torso position and yaw.
+    pub fn torso(&self) -> ([f64; 3], f64) {
+        self.world.root_pose_2d()
+    }
+
+    /// qpos, then qvel clamped to ±10, as f32.
+    pub fn write_obs(&self, out: &mut [f32]) {
+        let (q, v) = out.split_at_mut(self.qpos.len());
+        for (o, x) in q.iter_mut().zip(&self.qpos) {
+            *o = *x as f32;
+        }
+        for (o, x) in v.iter_mut().zip(&self.qvel) {
+            *o = x.clamp(-QVEL_CLAMP, QVEL_CLAMP) as f32;
+        }
+    }
+
+    pub fn walls(&self) -> &[StaticBox] {
+        &self.walls
+    }
+
+    pub fn is_finite(&self) -> bool {
+        self.qpos.iter().chain(&self.qvel).all(|x| x.is_finite())
+    }
+}

@@ -1,0 +1,146 @@
+//! Ant Maze: reach a target in the U-shaped corridor.
+//!
+//! **Scene** (`scenes/ant_maze.toml`): wall blocks of 8 × 8 × 4 m from the
+//! grid, the ant's cell at the origin; free cells (0,0) (8,0) (16,0) (16,8)
+//! (0,16) (8,16) (16,16).
+//!
+//! **Action** (8): torques in actuator order hip_4, ankle_4, hip_1,
+//! ankle_1, hip_2, ankle_2, hip_3, ankle_3, each clamped to ±30 N m.
+//!
+//! **Observation** (32):
+//!
+//! | index  | meaning                                                  |
+//! |--------|----------------------------------------------------------|
+//! | 0..3   | torso x, y, z (m)                                        |
+//! | 3..7   | torso quaternion w, x, y, z                              |
+//! | 7..15  | hip_1, ankle_1, hip_2, ankle_2, hip_3, ankle_3, hip_4, ankle_4 (rad) |
+//! | 15..18 | torso linear velocity, world frame, clamped ±10          |
+//! | 18..21 | torso angular velocity, torso frame, clamped ±10         |
+//! | 21..29 | joint rates in the order of 7..15, clamped ±10           |
+//! | 29     | t · 0.001 (t = env steps since reset)                    |
+//! | 30..32 | target x, y · 0.01                                        |
+//!
+//! **Reward** each step: −‖torso_xy − target‖ after the step.
+//!
+//! **Start**: torso at (0, 0, 0.75), joints 0 (HIRO's noise optional). In
+//! [`Mode::Training`] the target is drawn uniformly from [−4, 20]², rejected
+//! inside or within `target_clearance` of a wall (so every target is
+//! reachable); in [`Mode::Evaluation`] it is (0, 16).
+//!
+//! **Termination**: none, but a physics failure (`info.failed`). Episodes
+//! are truncated at 500 steps by [`super::TimeLimit`]. `info.success` is
+//! distance < 5 (the evaluation score reads it at the last step).
+
+use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
+
+use super::body::AntBody;
+use super::{Env, Info, Mode, Step, distance_2d};
+use crate::physics::PhysicsConfig;
+use crate::robot::RobotModel;
+use crate::scene::MazeScene;
+
+pub const OBS_SIZE: usize = 32;
+
+pub struct AntMaze {
+    scene: MazeScene,
+    body: AntBody,
+    mode: Mode,
+    target: [f64; 2],
+    t: u64,
+    obs: Vec<f32>,
+}
+
+impl AntMaze {
+    pub fn new(scene: MazeScene, robot: RobotModel, physics: PhysicsConfig, mode: Mode) -> AntMaze {
+        let body = AntBody::new(robot, physics, scene.walls());
+        let mut env = AntMaze {
+            target: scene.evaluation.target,
+            scene,
+            body,
+            mode,
+            t: 0,
+            obs: vec![0.0; OBS_SIZE],
+        };
+        env.observe();
+        env
+    }
+
+    /// A training target: uniform on the target box, rejecting walls.
+    pub fn sample_target(scene: &MazeScene, rng: &mut Xoshiro256PlusPlus) -> [f64; 2] {
+        let t = &scene.training;
+        loop {
+            let x = rng.random_range(t.target_x[0]..t.target_x[1]);
+            let y = rng.random_range(t.target_y[0]..t.target_y[1]);
+            if scene.is_valid_target(x, y) {
+                return [x, y];
+            }
+        }
+    }
+
+    pub fn target(&self) -> [f64; 2] {
+        self.target
+    }
+
+    /// Writes the observation from the current state.
+    pub fn observe(&mut self) {
+        let n = self.body.obs_size();
+        self.body.write_obs(&mut self.obs[..n]);
+        self.obs[n] = self.t as f32 * 0.001;
+        self.obs[n + 1] = (self.target[0] * 0.01) as f32;
+        self.obs[n + 2] = (self.target[1] * 0.01) as f32;
+    }
+
+    fn info(&self) -> Info {
+        let (torso, yaw) = self.body.torso();
+        let distance = distance_2d([torso[0], torso[1]], self.target);
+        Info {
+            t: self.t,
+            torso,
+            yaw,
+            distance,
+            success: distance < self.scene.evaluation.success_radius,
+            ..Info::default()
+        }
+    }
+}
+
+impl Env for AntMaze {
+    fn obs_size(&self) -> usize {
+        OBS_SIZE
+    }
+
+    fn action_size(&self) -> usize {
+        self.body.num_controls()
+    }
+
+    fn reset(&mut self, seed: u64) -> &[f32] {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        self.target = match self.mode {
+            Mode::Training => Self::sample_target(&self.scene, &mut rng),
+            Mode::Evaluation => self.scene.evaluation.target,
+        };
+        self.body.reset(&self.scene.start, &mut rng);
+        self.t = 0;
+        self.observe();
+        &self.obs
+    }
+
+    fn step(&mut self, action: &[f64]) -> Step<'_> {
+        let failed = self.body.step(action).is_err() || !self.body.is_finite();
+        self.t += 1;
+        self.observe();
+        let mut info = self.info();
+        info.failed = failed;
+        Step {
+            obs: &self.obs,
+            reward: if failed { 0.0 } else { -info.distance },
+            terminated: failed,
+            truncated: false,
+            info,
+        }
+    }
+
+    fn targets(&self) -> Vec<[f64; 2]> {
+        vec![self.target]
+    }
+}

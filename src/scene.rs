@@ -1,0 +1,490 @@
+//! Scenes as data: the Ant Maze and Ant Gather layouts, read from TOML.
+//!
+//! Wherever the command line takes `--scene`, it takes a built-in name
+//! (`maze`, `gather`: `scenes/ant_maze.toml`, `scenes/ant_gather.toml`,
+//! embedded in the binary) or the path of a scene file. The files document
+//! every field; [`Scene::load`] validates them and names the file and field
+//! of anything wrong. A scene is pure data; `env` turns it into an episode.
+
+use std::path::Path;
+
+use serde::Deserialize;
+
+use crate::physics::StaticBox;
+
+pub const MAZE_TOML: &str = include_str!("../scenes/ant_maze.toml");
+pub const GATHER_TOML: &str = include_str!("../scenes/ant_gather.toml");
+
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        file: String,
+        source: std::io::Error,
+    },
+    #[error("{file}: {message}")]
+    Parse { file: String, message: String },
+    #[error("{file}: {field}: {message}")]
+    Invalid {
+        file: String,
+        field: String,
+        message: String,
+    },
+}
+
+/// A validated scene.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Scene {
+    Maze(MazeScene),
+    Gather(GatherScene),
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Start {
+    pub position: [f64; 3],
+    pub reset_noise: bool,
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MazeLayout {
+    pub grid: Vec<String>,
+    pub block_size: f64,
+    pub block_height: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MazeTraining {
+    pub target_x: [f64; 2],
+    pub target_y: [f64; 2],
+    pub target_clearance: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MazeEvaluation {
+    pub target: [f64; 2],
+    pub success_radius: f64,
+}
+
+/// The maze scene (file layout of `scenes/ant_maze.toml`).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MazeScene {
+    pub episode_steps: u64,
+    pub maze: MazeLayout,
+    pub training: MazeTraining,
+    pub evaluation: MazeEvaluation,
+    pub start: Start,
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Arena {
+    pub half_size: f64,
+    pub wall_thickness: f64,
+    pub wall_height: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Objects {
+    pub apples: usize,
+    pub bombs: usize,
+    pub spawn_half_size: f64,
+    pub min_start_distance: f64,
+    pub catch_radius: f64,
+}
+
+/// How a sensor reading falls off with distance d in range R.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Falloff {
+    /// 1 − d²/R² (the authors').
+    Quadratic,
+    /// 1 − d/R (rllab's).
+    Linear,
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorConfig {
+    pub bins: usize,
+    pub span: f64,
+    pub range: f64,
+    pub falloff: Falloff,
+    pub occlusion: bool,
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Termination {
+    pub min_z: f64,
+    pub max_z: f64,
+    pub dying_penalty: f64,
+}
+
+/// The gather scene (file layout of `scenes/ant_gather.toml`).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GatherScene {
+    pub episode_steps: u64,
+    pub arena: Arena,
+    pub objects: Objects,
+    pub sensors: SensorConfig,
+    pub termination: Termination,
+    pub start: Start,
+}
+
+#[derive(Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+enum SceneFile {
+    Maze(MazeScene),
+    Gather(GatherScene),
+}
+
+impl Scene {
+    /// A built-in name (`maze`, `gather`) or a path to a scene file.
+    pub fn load(name_or_path: &str) -> Result<Scene, SceneError> {
+        match name_or_path {
+            "maze" => Self::parse(MAZE_TOML, "scenes/ant_maze.toml"),
+            "gather" => Self::parse(GATHER_TOML, "scenes/ant_gather.toml"),
+            path => {
+                let text =
+                    std::fs::read_to_string(Path::new(path)).map_err(|source| SceneError::Io {
+                        file: path.to_string(),
+                        source,
+                    })?;
+                Self::parse(&text, path)
+            }
+        }
+    }
+
+    /// Parses and validates a scene file's text; `file` names it in errors.
+    pub fn parse(text: &str, file: &str) -> Result<Scene, SceneError> {
+        let parsed: SceneFile = toml::from_str(text).map_err(|e| SceneError::Parse {
+            file: file.to_string(),
+            message: e.to_string(),
+        })?;
+        let scene = match parsed {
+            SceneFile::Maze(m) => Scene::Maze(m),
+            SceneFile::Gather(g) => Scene::Gather(g),
+        };
+        scene.validate(file)?;
+        Ok(scene)
+    }
+
+    pub fn episode_steps(&self) -> u64 {
+        match self {
+            Scene::Maze(m) => m.episode_steps,
+            Scene::Gather(g) => g.episode_steps,
+        }
+    }
+
+    pub fn start(&self) -> &Start {
+        match self {
+            Scene::Maze(m) => &m.start,
+            Scene::Gather(g) => &g.start,
+        }
+    }
+
+    /// The scene's fixed boxes.
+    pub fn walls(&self) -> Vec<StaticBox> {
+        match self {
+            Scene::Maze(m) => m.walls(),
+            Scene::Gather(g) => g.walls(),
+        }
+    }
+
+    fn validate(&self, file: &str) -> Result<(), SceneError> {
+        let bad = |field: &str, message: String| {
+            Err(SceneError::Invalid {
+                file: file.to_string(),
+                field: field.to_string(),
+                message,
+            })
+        };
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if self.episode_steps() == 0 {
+            return bad("episode_steps", "must be at least 1".into());
+        }
+        if !self.start().position.iter().all(|v| v.is_finite()) {
+            return bad("start.position", "must be finite".into());
+        }
+        match self {
+            Scene::Maze(m) => {
+                if !positive(m.maze.block_size) {
+                    return bad("maze.block_size", "must be > 0".into());
+                }
+                if !positive(m.maze.block_height) {
+                    return bad("maze.block_height", "must be > 0".into());
+                }
+                let rows = &m.maze.grid;
+                if rows.is_empty() {
+                    return bad("maze.grid", "has no rows".into());
+                }
+                let width = rows[0].chars().count();
+                let mut robots = 0;
+                for (i, row) in rows.iter().enumerate() {
+                    if row.chars().count() != width {
+                        return bad(
+                            &format!("maze.grid[{i}]"),
+                            format!("has {} cells, row 0 has {width}", row.chars().count()),
+                        );
+                    }
+                    for c in row.chars() {
+                        match c {
+                            'R' => robots += 1,
+                            'B' | 'E' => {}
+                            other => {
+                                return bad(
+                                    &format!("maze.grid[{i}]"),
+                                    format!("unknown cell '{other}' (B, R or E)"),
+                                );
+                            }
+                        }
+                    }
+                }
+                if robots != 1 {
+                    return bad(
+                        "maze.grid",
+                        format!("needs exactly one 'R' cell, found {robots}"),
+                    );
+                }
+                let t = &m.training;
+                for (field, r) in [
+                    ("training.target_x", t.target_x),
+                    ("training.target_y", t.target_y),
+                ] {
+                    if !(r[0].is_finite() && r[1].is_finite() && r[0] < r[1]) {
+                        return bad(field, "must be [low, high] with low < high".into());
+                    }
+                }
+                if !(t.target_clearance.is_finite() && t.target_clearance >= 0.0) {
+                    return bad("training.target_clearance", "must be >= 0".into());
+                }
+                if m.free_fraction_of_target_box() < 0.01 {
+                    return bad(
+                        "training",
+                        "almost no free space to draw targets from".into(),
+                    );
+                }
+                if !m.evaluation.target.iter().all(|v| v.is_finite())
+                    || !positive(m.evaluation.success_radius)
+                {
+                    return bad(
+                        "evaluation",
+                        "target must be finite and success_radius > 0".into(),
+                    );
+                }
+            }
+            Scene::Gather(g) => {
+                let a = &g.arena;
+                for (field, v) in [
+                    ("arena.half_size", a.half_size),
+                    ("arena.wall_thickness", a.wall_thickness),
+                    ("arena.wall_height", a.wall_height),
+                ] {
+                    if !positive(v) {
+                        return bad(field, "must be > 0".into());
+                    }
+                }
+                let o = &g.objects;
+                if !positive(o.spawn_half_size) || o.spawn_half_size > a.half_size {
+                    return bad(
+                        "objects.spawn_half_size",
+                        "must be > 0 and inside the arena".into(),
+                    );
+                }
+                if !(o.min_start_distance.is_finite() && o.min_start_distance >= 0.0) {
+                    return bad("objects.min_start_distance", "must be >= 0".into());
+                }
+                if o.min_start_distance >= o.spawn_half_size {
+                    return bad(
+                        "objects.min_start_distance",
+                        "leaves no room to spawn objects".into(),
+                    );
+                }
+                if !positive(o.catch_radius) {
+                    return bad("objects.catch_radius", "must be > 0".into());
+                }
+                let s = &g.sensors;
+                if s.bins == 0 {
+                    return bad("sensors.bins", "must be at least 1".into());
+                }
+                if !(positive(s.span) && s.span <= std::f64::consts::TAU + 1e-9) {
+                    return bad("sensors.span", "must be in (0, 2π]".into());
+                }
+                if !positive(s.range) {
+                    return bad("sensors.range", "must be > 0".into());
+                }
+                let t = &g.termination;
+                if !(t.min_z.is_finite() && t.max_z.is_finite() && t.min_z < t.max_z) {
+                    return bad("termination", "need finite min_z < max_z".into());
+                }
+                if !t.dying_penalty.is_finite() {
+                    return bad("termination.dying_penalty", "must be finite".into());
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl MazeScene {
+    /// (row, column) of the robot's cell.
+    fn robot_cell(&self) -> (usize, usize) {
+        for (i, row) in self.maze.grid.iter().enumerate() {
+            if let Some(j) = row.chars().position(|c| c == 'R') {
+                return (i, j);
+            }
+        }
+        unreachable!("validated: one R cell")
+    }
+
+    /// Centres (x, y) of the wall blocks.
+    pub fn block_centres(&self) -> Vec<[f64; 2]> {
+        let (ir, jr) = self.robot_cell();
+        let s = self.maze.block_size;
+        let mut out = Vec::new();
+        for (i, row) in self.maze.grid.iter().enumerate() {
+            for (j, c) in row.chars().enumerate() {
+                if c == 'B' {
+                    out.push([s * (j as f64 - jr as f64), s * (i as f64 - ir as f64)]);
+                }
+            }
+        }
+        out
+    }
+
+    pub fn walls(&self) -> Vec<StaticBox> {
+        let h = self.maze.block_size / 2.0;
+        let z = self.maze.block_height / 2.0;
+        self.block_centres()
+            .into_iter()
+            .map(|[x, y]| StaticBox {
+                center: [x, y, z],
+                half_extents: [h, h, z],
+            })
+            .collect()
+    }
+
+    /// Distance from (x, y) to the nearest wall block (0 inside one).
+    pub fn distance_to_walls(&self, x: f64, y: f64) -> f64 {
+        let h = self.maze.block_size / 2.0;
+        self.block_centres()
+            .iter()
+            .map(|[cx, cy]| {
+                let dx = ((x - cx).abs() - h).max(0.0);
+                let dy = ((y - cy).abs() - h).max(0.0);
+                (dx * dx + dy * dy).sqrt()
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Whether a training target may lie at (x, y).
+    pub fn is_valid_target(&self, x: f64, y: f64) -> bool {
+        let t = &self.training;
+        let inside = (t.target_x[0]..=t.target_x[1]).contains(&x)
+            && (t.target_y[0]..=t.target_y[1]).contains(&y);
+        inside && self.distance_to_walls(x, y) > t.target_clearance
+    }
+
+    fn free_fraction_of_target_box(&self) -> f64 {
+        let t = &self.training;
+        let n = 40;
+        let mut free = 0;
+        for a in 0..n {
+            for b in 0..n {
+                let x =
+                    t.target_x[0] + (t.target_x[1] - t.target_x[0]) * (a as f64 + 0.5) / n as f64;
+                let y =
+                    t.target_y[0] + (t.target_y[1] - t.target_y[0]) * (b as f64 + 0.5) / n as f64;
+                free += usize::from(self.is_valid_target(x, y));
+            }
+        }
+        free as f64 / (n * n) as f64
+    }
+}
+
+impl GatherScene {
+    /// Four walls ringing the open interior.
+    pub fn walls(&self) -> Vec<StaticBox> {
+        let a = &self.arena;
+        let (h, t, z) = (a.half_size, a.wall_thickness / 2.0, a.wall_height / 2.0);
+        let long = h + 2.0 * t;
+        vec![
+            StaticBox {
+                center: [h + t, 0.0, z],
+                half_extents: [t, long, z],
+            },
+            StaticBox {
+                center: [-h - t, 0.0, z],
+                half_extents: [t, long, z],
+            },
+            StaticBox {
+                center: [0.0, h + t, z],
+                half_extents: [long, t, z],
+            },
+            StaticBox {
+                center: [0.0, -h - t, z],
+                half_extents: [long, t, z],
+            },
+        ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn built_in_scenes_load() {
+        let Scene::Maze(m) = Scene::load("maze").unwrap() else {
+            panic!("maze")
+        };
+        assert_eq!(m.block_centres().len(), 25 - 7);
+        assert!(m.block_centres().contains(&[0.0, 8.0]) && m.block_centres().contains(&[8.0, 8.0]));
+        assert!(!m.is_valid_target(4.0, 8.0), "inside the inner wall");
+        assert!(m.is_valid_target(0.0, 16.0) && m.is_valid_target(16.0, 8.0));
+        assert_eq!(m.walls()[0].half_extents, [4.0, 4.0, 2.0]);
+        let Scene::Gather(g) = Scene::load("gather").unwrap() else {
+            panic!("gather")
+        };
+        assert_eq!(
+            (g.objects.apples, g.objects.bombs, g.sensors.bins),
+            (8, 8, 10)
+        );
+        assert_eq!(g.walls().len(), 4);
+    }
+
+    fn err(text: &str) -> String {
+        Scene::parse(text, "my.toml").unwrap_err().to_string()
+    }
+
+    #[test]
+    fn malformed_scenes_name_the_file_and_field() {
+        let e = err(&MAZE_TOML.replace("\"BREEB\"", "\"BREE\""));
+        assert!(e.contains("my.toml") && e.contains("maze.grid[1]"), "{e}");
+        let e = err(&MAZE_TOML.replace("\"BREEB\"", "\"BEEEB\""));
+        assert!(e.contains("exactly one 'R'"), "{e}");
+        let e = err(&MAZE_TOML.replace("\"BREEB\"", "\"BRXEB\""));
+        assert!(e.contains("unknown cell 'X'"), "{e}");
+        let e = err(&MAZE_TOML.replace("block_size = 8.0", "block_size = -8.0"));
+        assert!(e.contains("maze.block_size"), "{e}");
+        let e = err(&MAZE_TOML.replace("block_size = 8.0", "block_size = \"big\""));
+        assert!(e.contains("my.toml") && e.contains("block_size"), "{e}");
+        let e = err(&MAZE_TOML.replace("[evaluation]", "[evaluation]\nradius = 2.0"));
+        assert!(e.contains("radius"), "{e}");
+        let e = err(&GATHER_TOML.replace("bins = 10", "bins = 0"));
+        assert!(e.contains("sensors.bins"), "{e}");
+        let e = err(&GATHER_TOML.replace("falloff = \"quadratic\"", "falloff = \"cubic\""));
+        assert!(e.contains("falloff") || e.contains("cubic"), "{e}");
+        let e = err(&GATHER_TOML.replace("kind = \"gather\"", "kind = \"forest\""));
+        assert!(e.contains("forest"), "{e}");
+        let e = Scene::load("/no/such/scene.toml").unwrap_err().to_string();
+        assert!(e.contains("/no/such/scene.toml"), "{e}");
+    }
+}

@@ -1,0 +1,241 @@
+//! The two scenes as environments: observation layouts, targets, rewards,
+//! walls, objects, termination and determinism.
+
+use shes::env::gather::AntGather;
+use shes::env::maze::AntMaze;
+use shes::env::{Env, Mode, make};
+use shes::physics::{Base, PhysicsConfig, World};
+use shes::robot::RobotModel;
+use shes::scene::{GATHER_TOML, MAZE_TOML, Scene};
+
+fn ant() -> RobotModel {
+    RobotModel::ant().unwrap()
+}
+
+fn maze_scene(text: &str) -> shes::scene::MazeScene {
+    match Scene::parse(text, "test maze").unwrap() {
+        Scene::Maze(m) => m,
+        _ => unreachable!(),
+    }
+}
+
+fn gather_scene(text: &str) -> shes::scene::GatherScene {
+    match Scene::parse(text, "test gather").unwrap() {
+        Scene::Gather(g) => g,
+        _ => unreachable!(),
+    }
+}
+
+#[test]
+fn envs_are_send() {
+    fn is_send<T: Send>() {}
+    is_send::<AntMaze>();
+    is_send::<AntGather>();
+}
+
+#[test]
+fn maze_observation_layout_and_reward() {
+    let mut env = AntMaze::new(
+        maze_scene(MAZE_TOML),
+        ant(),
+        PhysicsConfig::default(),
+        Mode::Evaluation,
+    );
+    let obs = env.reset(5).to_vec();
+    assert_eq!(obs.len(), 32);
+    assert_eq!(&obs[..7], &[0.0, 0.0, 0.75, 1.0, 0.0, 0.0, 0.0]);
+    assert_eq!(obs[29], 0.0);
+    assert_eq!(&obs[30..], &[0.0, 0.16]);
+    let step = env.step(&[0.0; 8]);
+    assert!((step.obs[29] - 0.001).abs() < 1e-9);
+    let (x, y) = (f64::from(step.obs[0]), f64::from(step.obs[1]));
+    let expected = -(x * x + (y - 16.0).powi(2)).sqrt();
+    assert!(
+        (step.reward - expected).abs() < 1e-5,
+        "{} vs {expected}",
+        step.reward
+    );
+    assert!(!step.terminated && !step.truncated && !step.info.success);
+    assert!((step.info.distance + step.reward).abs() < 1e-12);
+}
+
+/// Property: over many seeds every training target lies in [-4, 20]^2,
+/// outside every wall block and at least the clearance away from it.
+#[test]
+fn maze_training_targets_are_reachable() {
+    use rand::SeedableRng;
+    let scene = maze_scene(MAZE_TOML);
+    let mut seen_far_arm = false;
+    for seed in 0..20_000u64 {
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(seed);
+        let [x, y] = AntMaze::sample_target(&scene, &mut rng);
+        assert!((-4.0..=20.0).contains(&x) && (-4.0..=20.0).contains(&y));
+        assert!(
+            scene.distance_to_walls(x, y) > 0.5,
+            "seed {seed}: ({x}, {y}) too near a wall"
+        );
+        // Never in the inner wall block [-4, 12] x [4, 12].
+        assert!(
+            !((-4.0..=12.0).contains(&x) && (4.0..=12.0).contains(&y)),
+            "seed {seed}: ({x}, {y})"
+        );
+        seen_far_arm |= y > 12.5 && x < 4.0;
+    }
+    assert!(seen_far_arm, "targets reach the far arm of the U");
+    // Resets use the same sampler.
+    let mut env = AntMaze::new(scene, ant(), PhysicsConfig::default(), Mode::Training);
+    let a = env.reset(1).to_vec();
+    let b = env.reset(2).to_vec();
+    assert_ne!(&a[30..], &b[30..]);
+}
+
+/// Throws the ant at a wall at 6 m/s: every part of it must stay out.
+#[test]
+fn walls_hold() {
+    let model = ant();
+    let Scene::Maze(scene) = Scene::load("maze").unwrap() else {
+        unreachable!()
+    };
+    let walls = scene.walls();
+    // The outer wall on +x has its face at x = 20; the inner block's lower
+    // face is at y = 4.
+    for (start, velocity, axis, face) in [
+        ([18.5, 0.0], [6.0, 0.0], 0, 20.0),
+        ([4.0, 2.5], [0.0, 6.0], 1, 4.0),
+    ] {
+        let mut world = World::with_walls(&model, &PhysicsConfig::default(), Base::Free, &walls);
+        let mut q = model.reference_qpos();
+        q[..3].copy_from_slice(&[start[0], start[1], 0.6]);
+        let mut v = vec![0.0; model.nv()];
+        v[..2].copy_from_slice(&velocity);
+        world.set_state(&q, &v).unwrap();
+        let mut deepest = f64::NEG_INFINITY;
+        for _ in 0..30 {
+            world.step(&[0.0; 8]).unwrap();
+            // The box around all robot shapes overstates a tilted capsule,
+            // so this bounds the true penetration from above.
+            deepest = deepest.max(world.robot_bounds().1[axis] - face);
+        }
+        println!("walls: deepest reach past the face {deepest:.3} m (axis {axis})");
+        assert!(deepest > -0.1, "the ant must have reached the wall");
+        assert!(deepest < 0.05, "the ant went {deepest:.3} m into the wall");
+    }
+}
+
+#[test]
+fn time_limit_truncates() {
+    let scene = Scene::parse(
+        &MAZE_TOML.replace("episode_steps = 500", "episode_steps = 3"),
+        "short",
+    )
+    .unwrap();
+    let mut env = make(&scene, &ant(), &PhysicsConfig::default(), Mode::Training);
+    env.reset(0);
+    let flags: Vec<(bool, bool)> = (0..3)
+        .map(|_| {
+            let s = env.step(&[0.0; 8]);
+            (s.terminated, s.truncated)
+        })
+        .collect();
+    assert_eq!(flags, [(false, false), (false, false), (false, true)]);
+    env.reset(0);
+    assert!(!env.step(&[0.0; 8]).truncated, "reset restarts the clock");
+}
+
+#[test]
+fn gather_places_objects_away_from_the_start() {
+    let mut env = AntGather::new(gather_scene(GATHER_TOML), ant(), PhysicsConfig::default());
+    for seed in 0..200 {
+        let obs = env.reset(seed).to_vec();
+        assert_eq!(obs.len(), 50);
+        let objects = env.objects();
+        assert_eq!(objects.iter().filter(|o| o.apple).count(), 8);
+        assert_eq!(objects.iter().filter(|o| !o.apple).count(), 8);
+        for o in objects {
+            let [x, y] = o.position;
+            assert!(x.abs() <= 10.0 && y.abs() <= 10.0);
+            assert!((x * x + y * y).sqrt() >= 2.0);
+        }
+        // Sensors see something (16 objects within 8 m of some bin), never > 1.
+        assert!(obs[29..49].iter().all(|&v| (0.0..=1.0).contains(&v)));
+    }
+    let a: Vec<[f64; 2]> = {
+        env.reset(1);
+        env.objects().iter().map(|o| o.position).collect()
+    };
+    env.reset(2);
+    assert_ne!(a[0], env.objects()[0].position);
+}
+
+#[test]
+fn gather_eats_scores_and_removes() {
+    // Every object spawns within 0.5 of the start: all are caught at step 1.
+    let text = GATHER_TOML
+        .replace("apples = 8", "apples = 3")
+        .replace("bombs = 8", "bombs = 1")
+        .replace("spawn_half_size = 10.0", "spawn_half_size = 0.5")
+        .replace("min_start_distance = 2.0", "min_start_distance = 0.0");
+    let mut env = AntGather::new(gather_scene(&text), ant(), PhysicsConfig::default());
+    let before = env.reset(3).to_vec();
+    assert!(
+        before[29..39].iter().any(|&v| v > 0.9),
+        "apples sensed next to the torso"
+    );
+    let step = env.step(&[0.0; 8]);
+    assert_eq!(step.reward, 2.0);
+    assert_eq!((step.info.apples, step.info.bombs), (3, 1));
+    assert!(
+        step.obs[29..49].iter().all(|&v| v == 0.0),
+        "eaten objects are no longer sensed"
+    );
+    assert!(env.objects().iter().all(|o| o.eaten_at == Some(1)));
+    assert_eq!(env.step(&[0.0; 8]).reward, 0.0, "an object scores once");
+}
+
+#[test]
+fn gather_ends_when_the_torso_leaves_its_height_band() {
+    let text = GATHER_TOML
+        .replace("max_z = 1.0", "max_z = 0.7")
+        .replace("dying_penalty = 0.0", "dying_penalty = -10.0");
+    let mut env = AntGather::new(gather_scene(&text), ant(), PhysicsConfig::default());
+    env.reset(0);
+    // The torso drops from 0.75 below 0.7 within the first step or two.
+    let mut ended = None;
+    for k in 0..5 {
+        let s = env.step(&[0.0; 8]);
+        if s.terminated {
+            ended = Some((k, s.reward, s.info.failed));
+            break;
+        }
+    }
+    let (k, reward, failed) = ended.expect("terminated");
+    assert!(k <= 2 && reward == -10.0 && !failed);
+}
+
+#[test]
+fn episodes_are_deterministic() {
+    let run = |scene: &str| {
+        let scene = Scene::load(scene).unwrap();
+        let mut env = make(&scene, &ant(), &PhysicsConfig::default(), Mode::Training);
+        let controls = shes::bench::random_controls(&ant(), 50, 9);
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        env.reset(77);
+        for c in &controls {
+            let s = env.step(c);
+            for v in s
+                .obs
+                .iter()
+                .map(|x| x.to_bits())
+                .chain([s.reward.to_bits() as u32])
+            {
+                for b in v.to_le_bytes() {
+                    h = (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3);
+                }
+            }
+        }
+        h
+    };
+    for scene in ["maze", "gather"] {
+        assert_eq!(run(scene), run(scene), "{scene}");
+    }
+}
