@@ -73,6 +73,8 @@ pub struct MazeEvaluation {
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MazeScene {
+    /// "maze".
+    pub kind: String,
     pub episode_steps: u64,
     pub maze: MazeLayout,
     pub training: MazeTraining,
@@ -130,6 +132,8 @@ pub struct Termination {
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GatherScene {
+    /// "gather".
+    pub kind: String,
     pub episode_steps: u64,
     pub arena: Arena,
     pub objects: Objects,
@@ -138,11 +142,12 @@ pub struct GatherScene {
     pub start: Start,
 }
 
+/// Only the `kind` key, read first so that the scene's own struct then
+/// deserialises straight from the text (serde's tagged enums would lose the
+/// field names and lines in errors).
 #[derive(Deserialize)]
-#[serde(tag = "kind", rename_all = "lowercase")]
-enum SceneFile {
-    Maze(MazeScene),
-    Gather(GatherScene),
+struct Kind {
+    kind: String,
 }
 
 impl Scene {
@@ -164,13 +169,21 @@ impl Scene {
 
     /// Parses and validates a scene file's text; `file` names it in errors.
     pub fn parse(text: &str, file: &str) -> Result<Scene, SceneError> {
-        let parsed: SceneFile = toml::from_str(text).map_err(|e| SceneError::Parse {
+        let parse_error = |e: toml::de::Error| SceneError::Parse {
             file: file.to_string(),
             message: e.to_string(),
-        })?;
-        let scene = match parsed {
-            SceneFile::Maze(m) => Scene::Maze(m),
-            SceneFile::Gather(g) => Scene::Gather(g),
+        };
+        let kind: Kind = toml::from_str(text).map_err(parse_error)?;
+        let scene = match kind.kind.as_str() {
+            "maze" => Scene::Maze(toml::from_str(text).map_err(parse_error)?),
+            "gather" => Scene::Gather(toml::from_str(text).map_err(parse_error)?),
+            other => {
+                return Err(SceneError::Invalid {
+                    file: file.to_string(),
+                    field: "kind".into(),
+                    message: format!("unknown scene kind '{other}' (maze or gather)"),
+                });
+            }
         };
         scene.validate(file)?;
         Ok(scene)
