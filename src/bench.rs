@@ -275,3 +275,105 @@ pub fn es_overhead(runs: usize) -> EsBench {
         threads: rayon::current_num_threads(),
     }
 }
+
+/// Result of `shes bench env`.
+#[derive(Debug, Serialize)]
+pub struct EnvBench {
+    /// The bare robot on a floor, for reference (env steps/s, 1 thread).
+    pub bare_env_steps_per_s: f64,
+    pub maze_env_steps_per_s: f64,
+    pub gather_env_steps_per_s: f64,
+    /// The scene's physics alone (robot + walls, no env logic).
+    pub maze_physics_env_steps_per_s: f64,
+    pub gather_physics_env_steps_per_s: f64,
+    /// Time of the scene logic (observation, sensors) per step over the
+    /// time of a whole env step, from timing `observe` on its own.
+    pub maze_logic_share: f64,
+    pub gather_logic_share: f64,
+}
+
+/// Env steps/s of a scene's env under `controls`, resetting every 500 steps.
+fn time_env(env: &mut dyn crate::env::Env, controls: &[Vec<f64>]) -> f64 {
+    let start = Instant::now();
+    env.reset(0);
+    for (k, c) in controls.iter().enumerate() {
+        let s = env.step(c);
+        if s.terminated || s.truncated || (k + 1) % 500 == 0 {
+            env.reset(k as u64);
+        }
+    }
+    controls.len() as f64 / start.elapsed().as_secs_f64()
+}
+
+/// Env steps/s of the robot among `walls` alone.
+fn time_walls(
+    model: &RobotModel,
+    config: &PhysicsConfig,
+    walls: &[crate::physics::StaticBox],
+    controls: &[Vec<f64>],
+) -> f64 {
+    let fresh = || World::with_walls(model, config, Base::Free, walls);
+    let start = Instant::now();
+    let mut world = fresh();
+    for (k, c) in controls.iter().enumerate() {
+        if world.step(c).is_err() || (k + 1) % 500 == 0 {
+            world = fresh();
+        }
+    }
+    controls.len() as f64 / start.elapsed().as_secs_f64()
+}
+
+/// Microseconds per call of `observe`.
+fn time_observe(mut observe: impl FnMut(), calls: usize) -> f64 {
+    let start = Instant::now();
+    for _ in 0..calls {
+        observe();
+    }
+    start.elapsed().as_secs_f64() * 1e6 / calls as f64
+}
+
+/// Runs the env bench: `runs` runs of `steps` random-control steps per
+/// scene, medians.
+pub fn env(model: &RobotModel, config: &PhysicsConfig, runs: usize, steps: usize) -> EnvBench {
+    use crate::env::gather::AntGather;
+    use crate::env::maze::AntMaze;
+    use crate::env::{Env, Mode};
+    use crate::scene::Scene;
+    let controls = random_controls(model, steps, 1);
+    let Ok(Scene::Maze(maze)) = Scene::load("maze") else {
+        unreachable!("built-in maze")
+    };
+    let Ok(Scene::Gather(gather)) = Scene::load("gather") else {
+        unreachable!("built-in gather")
+    };
+    let mut maze_env = AntMaze::new(maze.clone(), model.clone(), config.clone(), Mode::Training);
+    let mut gather_env = AntGather::new(gather.clone(), model.clone(), config.clone());
+    let (maze_walls, gather_walls) = (maze.walls(), gather.walls());
+    let mut rates = [const { Vec::new() }; 5];
+    for _ in 0..runs {
+        rates[0].push(time_physics(model, config, &controls));
+        rates[1].push(time_env(&mut maze_env, &controls));
+        rates[2].push(time_env(&mut gather_env, &controls));
+        rates[3].push(time_walls(model, config, &maze_walls, &controls));
+        rates[4].push(time_walls(model, config, &gather_walls, &controls));
+    }
+    let [bare, maze_rate, gather_rate, maze_physics, gather_physics] = rates.map(|r| median(&r));
+    // Logic alone, on a mid-episode state.
+    maze_env.reset(1);
+    gather_env.reset(1);
+    for c in controls.iter().take(100) {
+        maze_env.step(c);
+        gather_env.step(c);
+    }
+    let maze_observe_us = time_observe(|| maze_env.observe(), 20_000);
+    let gather_observe_us = time_observe(|| gather_env.observe(), 20_000);
+    EnvBench {
+        bare_env_steps_per_s: bare,
+        maze_env_steps_per_s: maze_rate,
+        gather_env_steps_per_s: gather_rate,
+        maze_physics_env_steps_per_s: maze_physics,
+        gather_physics_env_steps_per_s: gather_physics,
+        maze_logic_share: maze_observe_us * 1e-6 * maze_rate,
+        gather_logic_share: gather_observe_us * 1e-6 * gather_rate,
+    }
+}

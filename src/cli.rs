@@ -6,9 +6,11 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
+use crate::env::Mode;
 use crate::physics::{Base, PhysicsConfig};
 use crate::robot::RobotModel;
-use crate::{bench, trace};
+use crate::scene::Scene;
+use crate::{bench, render, trace};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -60,6 +62,27 @@ enum Command {
         #[command(flatten)]
         robot: RobotArgs,
     },
+    /// Draw an episode top-down as SVG.
+    Render {
+        /// A built-in scene (maze, gather) or a scene file.
+        #[arg(long, default_value = "gather")]
+        scene: String,
+        /// Episode seed (targets, objects).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Open-loop controls CSV (as for trace); zeros after its last row.
+        #[arg(long)]
+        controls: Option<PathBuf>,
+        /// Draw a training episode (the maze's random target) instead of the
+        /// evaluation protocol.
+        #[arg(long)]
+        training: bool,
+        /// Output SVG file.
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        robot: RobotArgs,
+    },
     /// Measure throughput.
     Bench {
         /// What to measure.
@@ -86,6 +109,8 @@ enum Command {
 enum BenchWhat {
     /// The bare robot's env steps/s (and MuJoCo's, when importable).
     Physics,
+    /// Env steps/s of both scenes next to the bare robot.
+    Env,
     /// Building the full noise table.
     Noise,
     /// The policy forward pass.
@@ -135,6 +160,39 @@ pub fn run() -> Result<()> {
             trace::write_csv(&out, model.nq(), model.nv(), &trace_rows)?;
             eprintln!("wrote {} rows to {}", trace_rows.len(), out.display());
         }
+        Command::Render {
+            scene,
+            seed,
+            controls,
+            training,
+            out,
+            robot,
+        } => {
+            let model = robot.load()?;
+            let scene = Scene::load(&scene)?;
+            let rows = match controls {
+                Some(path) => {
+                    let text = std::fs::read_to_string(&path)
+                        .with_context(|| format!("cannot read {}", path.display()))?;
+                    trace::parse_controls(
+                        &text,
+                        &path.display().to_string(),
+                        model.actuators.len(),
+                    )?
+                }
+                None => Vec::new(),
+            };
+            let mode = if training {
+                Mode::Training
+            } else {
+                Mode::Evaluation
+            };
+            let record =
+                render::run_episode(&scene, &model, &PhysicsConfig::default(), seed, mode, &rows);
+            crate::fsutil::write_atomically(&out, render::svg(&record).as_bytes())
+                .with_context(|| format!("cannot write {}", out.display()))?;
+            eprintln!("{} -> {}", record.title, out.display());
+        }
         Command::Bench {
             what,
             json,
@@ -171,6 +229,32 @@ pub fn run() -> Result<()> {
                         }
                         _ => println!("  MuJoCo  not measured (python3 -c 'import mujoco' fails)"),
                     }
+                }
+                extend(&mut report, &b)?;
+            }
+            if wants(BenchWhat::Env) {
+                let model = robot.load()?;
+                let b = bench::env(
+                    &model,
+                    &PhysicsConfig::default(),
+                    runs,
+                    steps.clamp(1, 2000),
+                );
+                if !json {
+                    println!("env (random controls, 1 thread, median of {runs} runs)");
+                    println!("  bare robot   {:>8.0} env steps/s", b.bare_env_steps_per_s);
+                    println!(
+                        "  Ant Maze     {:>8.0} env steps/s  (its physics alone {:.0}; scene logic {:.2}% of a step)",
+                        b.maze_env_steps_per_s,
+                        b.maze_physics_env_steps_per_s,
+                        100.0 * b.maze_logic_share
+                    );
+                    println!(
+                        "  Ant Gather   {:>8.0} env steps/s  (its physics alone {:.0}; scene logic {:.2}% of a step)",
+                        b.gather_env_steps_per_s,
+                        b.gather_physics_env_steps_per_s,
+                        100.0 * b.gather_logic_share
+                    );
                 }
                 extend(&mut report, &b)?;
             }

@@ -7,6 +7,7 @@
 //! - [`scene`]: the Ant Maze and Ant Gather layouts, as data;
 //! - [`sensors`]: the Gather food and poison range sensors;
 //! - [`env`]: the environments (Gymnasium-shaped `reset`/`step`);
+//! - [`render`]: top-down SVG pictures of episodes;
 //! - [`trace`]: open-loop control files in, state traces out (the validation
 //!   path against MuJoCo);
 //! - [`policy`]: the tanh MLP over a flat parameter vector and the running
@@ -25,6 +26,7 @@ pub mod es;
 pub mod fsutil;
 pub mod physics;
 pub mod policy;
+pub mod render;
 pub mod robot;
 pub mod scene;
 pub mod sensors;

@@ -189,3 +189,66 @@ fn bench_mlp_and_es_print_their_figures() {
     assert!(v["es_generation_overhead_ms"].as_f64().unwrap() > 0.0);
     assert_eq!(v["population"], 256);
 }
+
+#[test]
+fn render_draws_a_scene_and_names_a_bad_scene_file() {
+    let dir = temp_dir("render");
+    let out = dir.join("ep.svg");
+    let result = shes()
+        .args(["render", "--scene", "maze", "--controls"])
+        .arg(data("trot.controls.csv"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let svg = std::fs::read_to_string(&out).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("<polyline") && svg.contains("Ant Maze"));
+
+    let bad = dir.join("bad.toml");
+    std::fs::write(
+        &bad,
+        shes::scene::GATHER_TOML.replace("range = 8.0", "range = -8.0"),
+    )
+    .unwrap();
+    let result = shes()
+        .args(["render", "--scene"])
+        .arg(&bad)
+        .arg("--out")
+        .arg(dir.join("x.svg"))
+        .output()
+        .unwrap();
+    assert!(!result.status.success());
+    let err = String::from_utf8_lossy(&result.stderr);
+    assert!(
+        err.contains("bad.toml") && err.contains("sensors.range"),
+        "{err}"
+    );
+    assert!(!dir.join("x.svg").exists());
+}
+
+#[test]
+fn bench_env_prints_json() {
+    let result = shes()
+        .args(["bench", "env", "--json", "--runs", "1", "--steps", "50"])
+        .output()
+        .unwrap();
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    for key in [
+        "bare_env_steps_per_s",
+        "maze_env_steps_per_s",
+        "gather_env_steps_per_s",
+        "gather_logic_share",
+    ] {
+        assert!(v[key].as_f64().unwrap() > 0.0, "{key}");
+    }
+}

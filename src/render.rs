@@ -1,0 +1,292 @@
+//! Top-down pictures of an episode, as hand-written SVG (no C, no fonts to
+//! load): walls, the objects (eaten ones crossed out), the torso's path,
+//! the targets.
+
+use std::fmt::Write as _;
+
+use crate::env::gather::{AntGather, Object};
+use crate::env::maze::AntMaze;
+use crate::env::{Env, Mode, TimeLimit};
+use crate::physics::{PhysicsConfig, StaticBox};
+use crate::robot::RobotModel;
+use crate::scene::Scene;
+
+/// What a picture shows of one episode.
+#[derive(Clone, Debug, Default)]
+pub struct EpisodeRecord {
+    pub title: String,
+    pub walls: Vec<StaticBox>,
+    /// Torso (x, y) at reset and after every step.
+    pub path: Vec<[f64; 2]>,
+    pub targets: Vec<[f64; 2]>,
+    /// Drawn as a circle around each target (the maze's success radius).
+    pub target_radius: Option<f64>,
+    pub objects: Vec<Object>,
+    pub total_reward: f64,
+    pub steps: u64,
+}
+
+/// Runs one episode of `scene` from `seed` under `controls` (one row per
+/// step; zeros once they run out) until it ends.
+pub fn run_episode(
+    scene: &Scene,
+    robot: &RobotModel,
+    physics: &PhysicsConfig,
+    seed: u64,
+    mode: Mode,
+    controls: &[Vec<f64>],
+) -> EpisodeRecord {
+    let zeros = vec![0.0; robot.actuators.len()];
+    let mut record = EpisodeRecord {
+        walls: scene.walls(),
+        ..EpisodeRecord::default()
+    };
+    fn drive<E: Env>(
+        env: &mut TimeLimit<E>,
+        seed: u64,
+        controls: &[Vec<f64>],
+        zeros: &[f64],
+        record: &mut EpisodeRecord,
+    ) {
+        let obs = env.reset(seed);
+        record.path.push([f64::from(obs[0]), f64::from(obs[1])]);
+        loop {
+            let action = controls
+                .get(record.steps as usize)
+                .map_or(zeros, |c| c.as_slice());
+            let step = env.step(action);
+            record.total_reward += step.reward;
+            record.steps += 1;
+            record.path.push([step.info.torso[0], step.info.torso[1]]);
+            if step.terminated || step.truncated {
+                break;
+            }
+        }
+        record.targets = env.targets();
+    }
+    match scene {
+        Scene::Maze(m) => {
+            let mut env = TimeLimit::new(
+                AntMaze::new(m.clone(), robot.clone(), physics.clone(), mode),
+                m.episode_steps,
+            );
+            drive(&mut env, seed, controls, &zeros, &mut record);
+            record.target_radius = Some(m.evaluation.success_radius);
+            let last = record.path.last().copied().unwrap_or_default();
+            let target = record.targets[0];
+            let d = crate::env::distance_2d(last, target);
+            record.title = format!(
+                "Ant Maze, seed {seed}: {} steps, final distance to target {d:.2} m",
+                record.steps
+            );
+        }
+        Scene::Gather(g) => {
+            let mut env = TimeLimit::new(
+                AntGather::new(g.clone(), robot.clone(), physics.clone()),
+                g.episode_steps,
+            );
+            drive(&mut env, seed, controls, &zeros, &mut record);
+            record.objects = env.env.objects().to_vec();
+            let apples = record
+                .objects
+                .iter()
+                .filter(|o| o.apple && o.eaten_at.is_some())
+                .count();
+            let bombs = record
+                .objects
+                .iter()
+                .filter(|o| !o.apple && o.eaten_at.is_some())
+                .count();
+            record.title = format!(
+                "Ant Gather, seed {seed}: {} steps, {apples} apples, {bombs} bombs",
+                record.steps
+            );
+        }
+    }
+    record
+}
+
+/// The SVG text of a record.
+pub fn svg(record: &EpisodeRecord) -> String {
+    // World bounds: walls, path, objects, targets, plus a margin.
+    let mut lo = [f64::INFINITY; 2];
+    let mut hi = [f64::NEG_INFINITY; 2];
+    let mut grow = |p: [f64; 2], r: f64| {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k] - r);
+            hi[k] = hi[k].max(p[k] + r);
+        }
+    };
+    for w in &record.walls {
+        grow(
+            [
+                w.center[0] - w.half_extents[0],
+                w.center[1] - w.half_extents[1],
+            ],
+            0.0,
+        );
+        grow(
+            [
+                w.center[0] + w.half_extents[0],
+                w.center[1] + w.half_extents[1],
+            ],
+            0.0,
+        );
+    }
+    for &p in record.path.iter().chain(&record.targets) {
+        grow(p, 1.0);
+    }
+    for o in &record.objects {
+        grow(o.position, 1.0);
+    }
+    if !lo[0].is_finite() {
+        lo = [-1.0, -1.0];
+        hi = [1.0, 1.0];
+    }
+    let (w, h) = (hi[0] - lo[0], hi[1] - lo[1]);
+    let px = 600.0 / w.max(h);
+    let (width, height) = (w * px, h * px + 30.0);
+    // World (x, y) to picture coordinates: y up, 30 px of title on top.
+    let to = |p: [f64; 2]| ((p[0] - lo[0]) * px, 30.0 + (hi[1] - p[1]) * px);
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width:.0}" height="{height:.0}" font-family="sans-serif" font-size="13">"#
+    );
+    let _ = writeln!(s, r##"<rect width="100%" height="100%" fill="#fafaf7"/>"##);
+    let _ = writeln!(s, r#"<text x="8" y="20">{}</text>"#, escape(&record.title));
+    for wall in &record.walls {
+        let (x, y) = to([
+            wall.center[0] - wall.half_extents[0],
+            wall.center[1] + wall.half_extents[1],
+        ]);
+        let _ = writeln!(
+            s,
+            r##"<rect x="{x:.1}" y="{y:.1}" width="{:.1}" height="{:.1}" fill="#6b6b6b" stroke="#4a4a4a"/>"##,
+            2.0 * wall.half_extents[0] * px,
+            2.0 * wall.half_extents[1] * px
+        );
+    }
+    for o in &record.objects {
+        let (x, y) = to(o.position);
+        let colour = if o.apple { "#2e9d3a" } else { "#d1342f" };
+        let r = 0.35 * px;
+        match o.eaten_at {
+            None => {
+                let _ = writeln!(
+                    s,
+                    r#"<circle cx="{x:.1}" cy="{y:.1}" r="{r:.1}" fill="{colour}"/>"#
+                );
+            }
+            Some(_) => {
+                let _ = writeln!(
+                    s,
+                    r#"<circle cx="{x:.1}" cy="{y:.1}" r="{r:.1}" fill="none" stroke="{colour}" stroke-width="2"/>"#
+                );
+                let _ = writeln!(
+                    s,
+                    r#"<path d="M{:.1},{:.1} L{:.1},{:.1} M{:.1},{:.1} L{:.1},{:.1}" stroke="{colour}" stroke-width="2"/>"#,
+                    x - r,
+                    y - r,
+                    x + r,
+                    y + r,
+                    x - r,
+                    y + r,
+                    x + r,
+                    y - r
+                );
+            }
+        }
+    }
+    for &t in &record.targets {
+        let (x, y) = to(t);
+        if let Some(radius) = record.target_radius {
+            let _ = writeln!(
+                s,
+                r##"<circle cx="{x:.1}" cy="{y:.1}" r="{:.1}" fill="#d1342f" fill-opacity="0.12" stroke="#d1342f" stroke-dasharray="4 3"/>"##,
+                radius * px
+            );
+        }
+        let _ = writeln!(
+            s,
+            r##"<circle cx="{x:.1}" cy="{y:.1}" r="5" fill="#d1342f"/>"##
+        );
+    }
+    if let Some(&start) = record.path.first() {
+        let points: Vec<String> = record
+            .path
+            .iter()
+            .map(|&p| {
+                let (x, y) = to(p);
+                format!("{x:.1},{y:.1}")
+            })
+            .collect();
+        let _ = writeln!(
+            s,
+            r##"<polyline points="{}" fill="none" stroke="#1f5fbf" stroke-width="2"/>"##,
+            points.join(" ")
+        );
+        let (x, y) = to(start);
+        let _ = writeln!(
+            s,
+            r##"<circle cx="{x:.1}" cy="{y:.1}" r="5" fill="#1f5fbf"/>"##
+        );
+        let (x, y) = to(*record.path.last().expect("non-empty"));
+        let _ = writeln!(
+            s,
+            r##"<circle cx="{x:.1}" cy="{y:.1}" r="4" fill="white" stroke="#1f5fbf" stroke-width="2"/>"##
+        );
+    }
+    s.push_str("</svg>\n");
+    s
+}
+
+fn escape(text: &str) -> String {
+    text.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn draws_every_part() {
+        let record = EpisodeRecord {
+            title: "a <test>".into(),
+            walls: vec![StaticBox {
+                center: [0.0, 0.0, 1.0],
+                half_extents: [1.0, 2.0, 1.0],
+            }],
+            path: vec![[3.0, 3.0], [4.0, 3.5]],
+            targets: vec![[5.0, 5.0]],
+            target_radius: Some(2.0),
+            objects: vec![
+                Object {
+                    position: [-3.0, 1.0],
+                    apple: true,
+                    eaten_at: None,
+                },
+                Object {
+                    position: [-3.0, -1.0],
+                    apple: false,
+                    eaten_at: Some(4),
+                },
+            ],
+            total_reward: 0.0,
+            steps: 1,
+        };
+        let svg = svg(&record);
+        assert!(svg.starts_with("<svg") && svg.ends_with("</svg>\n"));
+        assert!(svg.contains("a &lt;test&gt;"));
+        assert_eq!(svg.matches("<rect").count(), 2, "background and one wall");
+        assert!(svg.contains("<polyline"));
+        assert!(svg.contains("<path d="), "the eaten bomb is crossed out");
+        assert_eq!(
+            svg.matches(r##"fill="#2e9d3a""##).count(),
+            1,
+            "one uneaten apple"
+        );
+    }
+}
