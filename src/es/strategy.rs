@@ -176,6 +176,19 @@ pub struct Metrics {
     pub theta_norm: f64,
 }
 
+/// Mean, max and min of the finite values (NaN for all three if none).
+pub fn fitness_summary(fitness: &[f64]) -> (f64, f64, f64) {
+    let ok: Vec<f64> = fitness.iter().copied().filter(|f| f.is_finite()).collect();
+    if ok.is_empty() {
+        return (f64::NAN, f64::NAN, f64::NAN);
+    }
+    (
+        ok.iter().sum::<f64>() / ok.len() as f64,
+        ok.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        ok.iter().copied().fold(f64::INFINITY, f64::min),
+    )
+}
+
 /// The strategy: an immutable configuration.
 #[derive(Clone, Debug)]
 pub struct Strategy {
@@ -219,40 +232,16 @@ impl Strategy {
         rollouts: &[Rollout],
     ) -> (EsState, Metrics) {
         assert_eq!(rollouts.len(), 2 * indices.len(), "two rollouts per pair");
-        let n = state.theta.len();
         let fitness: Vec<f64> = rollouts.iter().map(|r| r.fitness).collect();
         let ranks = centred_ranks(&fitness);
         let scale = 1.0 / rollouts.len() as f32;
-        let weights: Vec<f32> = (0..indices.len())
-            .map(|p| (ranks[2 * p] - ranks[2 * p + 1]) as f32 * scale)
-            .collect();
-
-        // Descent direction for Adam: l2·θ − g.
-        let mut direction = vec![0.0f32; n];
-        direction
-            .par_chunks_mut(GRAD_CHUNK)
-            .enumerate()
-            .for_each(|(c, out)| {
-                let start = c * GRAD_CHUNK;
-                for (&w, &index) in weights.iter().zip(indices) {
-                    let eps = noise.slice(index + start, out.len());
-                    for (o, e) in out.iter_mut().zip(eps) {
-                        *o += w * e;
-                    }
-                }
-                for (o, t) in out.iter_mut().zip(&state.theta[start..]) {
-                    *o = self.config.l2 * t - *o;
-                }
-            });
-        let grad_norm = direction
+        let weighted: Vec<(usize, f32)> = indices
             .iter()
-            .map(|&d| f64::from(d) * f64::from(d))
-            .sum::<f64>()
-            .sqrt();
-
+            .enumerate()
+            .map(|(p, &index)| (index, (ranks[2 * p] - ranks[2 * p + 1]) as f32 * scale))
+            .collect();
         let mut next = state.clone();
-        next.adam
-            .step(&self.config.adam(), &mut next.theta, &direction);
+        let grad_norm = self.apply_gradient(&mut next, noise, &weighted);
         for r in rollouts {
             if let Some(obs) = &r.obs {
                 next.obs.merge(obs);
@@ -264,16 +253,7 @@ impl Strategy {
         next.env_steps += generation_env_steps;
         next.failed_rollouts += failed;
 
-        let ok: Vec<f64> = fitness.iter().copied().filter(|f| f.is_finite()).collect();
-        let (mean, max, min) = if ok.is_empty() {
-            (f64::NAN, f64::NAN, f64::NAN)
-        } else {
-            (
-                ok.iter().sum::<f64>() / ok.len() as f64,
-                ok.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-                ok.iter().copied().fold(f64::INFINITY, f64::min),
-            )
-        };
+        let (mean, max, min) = fitness_summary(&fitness);
         let metrics = Metrics {
             generation: next.generation,
             env_steps: next.env_steps,
@@ -291,6 +271,31 @@ impl Strategy {
                 .sqrt(),
         };
         (next, metrics)
+    }
+
+    /// The Adam step on l2·θ − g with g = Σ wᵢ εᵢ over `weighted` (noise
+    /// index, weight) pairs, weights already divided by the number of
+    /// rollouts; returns |l2·θ − g|. The mirrored [`Strategy::tell`] and the
+    /// hierarchy's groups of four both update through here.
+    pub fn apply_gradient(&self, state: &mut EsState, noise: &NoiseTable, weighted: &[(usize, f32)]) -> f64 {
+        let n = state.theta.len();
+        let mut direction = vec![0.0f32; n];
+        let theta = &state.theta;
+        direction.par_chunks_mut(GRAD_CHUNK).enumerate().for_each(|(c, out)| {
+            let start = c * GRAD_CHUNK;
+            for &(index, w) in weighted {
+                let eps = noise.slice(index + start, out.len());
+                for (o, e) in out.iter_mut().zip(eps) {
+                    *o += w * e;
+                }
+            }
+            for (o, t) in out.iter_mut().zip(&theta[start..]) {
+                *o = self.config.l2 * t - *o;
+            }
+        });
+        let grad_norm = direction.iter().map(|&d| f64::from(d) * f64::from(d)).sum::<f64>().sqrt();
+        state.adam.step(&self.config.adam(), &mut state.theta, &direction);
+        grad_norm
     }
 
     /// ask, evaluate on the current rayon pool, tell.
