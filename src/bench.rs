@@ -377,3 +377,63 @@ pub fn env(model: &RobotModel, config: &PhysicsConfig, runs: usize, steps: usize
         gather_logic_share: gather_observe_us * 1e-6 * gather_rate,
     }
 }
+
+/// Result of `shes bench rollout`.
+#[derive(Debug, Serialize)]
+pub struct RolloutBench {
+    /// Whole SHES generations on Ant Gather (physics, sensors, both
+    /// networks, ES bookkeeping), env steps/s, median per generation.
+    pub rollout_1thread_env_steps_per_s: f64,
+    pub rollout_2threads_env_steps_per_s: f64,
+    /// 2 threads over 1.
+    pub rollout_thread_scaling: f64,
+    pub rollout_policies: usize,
+    pub rollout_episode_steps: u64,
+}
+
+/// Times `runs` SHES generations on 1 and on 2 threads: 16 rollouts of one
+/// 200-step Gather episode each, the paper's networks, a 10 M-value table.
+pub fn rollout(model: &RobotModel, runs: usize) -> Result<RolloutBench> {
+    use crate::train::{Learner, TrainConfig, World};
+    use std::sync::Arc;
+    use std::sync::atomic::AtomicBool;
+    let config = TrainConfig {
+        policies: 16,
+        episodes: 1,
+        episode_steps: 200,
+        noise_table_size: 10_000_000,
+        ..TrainConfig::default()
+    };
+    let scene = crate::scene::Scene::load("gather")?;
+    let world = World::new(&config, scene, model.clone());
+    let cancel = Arc::new(AtomicBool::new(false));
+    let learner = Learner::new(&config, &world, cancel.clone())?;
+    let noise = crate::es::NoiseTable::new(config.noise_table_size, config.noise_seed);
+    let rate = |threads: usize| -> Result<f64> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()?;
+        let mut state = learner.initial_state(&config);
+        let mut rates = Vec::new();
+        pool.install(|| {
+            for _ in 0..runs {
+                let start = Instant::now();
+                let (next, m) = learner
+                    .step(&state, &noise, &cancel)
+                    .expect("not cancelled");
+                rates.push(m.generation_env_steps as f64 / start.elapsed().as_secs_f64());
+                state = next;
+            }
+        });
+        Ok(median(&rates))
+    };
+    let one = rate(1)?;
+    let two = rate(2)?;
+    Ok(RolloutBench {
+        rollout_1thread_env_steps_per_s: one,
+        rollout_2threads_env_steps_per_s: two,
+        rollout_thread_scaling: two / one,
+        rollout_policies: config.policies,
+        rollout_episode_steps: config.episode_steps,
+    })
+}

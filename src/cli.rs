@@ -1,16 +1,26 @@
 //! The `shes` command line: raw arguments (clap) in, one validated
 //! configuration per verb, then the library call.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 
 use crate::env::Mode;
+use crate::es::checkpoint;
+use crate::hrl::ControllerKind;
 use crate::physics::{Base, PhysicsConfig};
 use crate::robot::RobotModel;
 use crate::scene::Scene;
+use crate::train::{Learner, LearnerState, Method, Outcome, Run, TrainConfig, World};
 use crate::{bench, render, trace};
+
+/// The error a Ctrl-C'd training run returns: `main` exits with 130.
+#[derive(Debug, thiserror::Error)]
+#[error("interrupted")]
+pub struct Interrupted;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -43,8 +53,66 @@ impl RobotArgs {
     }
 }
 
+/// The paper's 600 M env steps at 256 rollouts × 5 episodes × 500 steps.
+const DEFAULT_GENERATIONS: u64 = 938;
+
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Train SHES (or the flat S-ES baseline) into a run folder.
+    Train {
+        /// A built-in scene (maze, gather) or a scene file [default: gather].
+        #[arg(long)]
+        scene: Option<String>,
+        /// shes or es (the flat baseline) [default: shes].
+        #[arg(long, value_enum)]
+        method: Option<Method>,
+        /// direct (an (x, y) goal) or onehot (one output per direction) [default: direct].
+        #[arg(long, value_enum)]
+        controller: Option<ControllerKind>,
+        /// A TOML file of config keys (any subset).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// key=value, repeatable (keys as in RUN/config.toml).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Generation to train up to (a total; with --resume, the total to reach).
+        #[arg(long, default_value_t = DEFAULT_GENERATIONS)]
+        generations: u64,
+        /// Worker threads [default: all cores].
+        #[arg(long)]
+        threads: Option<usize>,
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Run folder [default: runs/<scene>-<method>-<UTC time>].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Continue the run in this folder (its saved config).
+        #[arg(long)]
+        resume: Option<PathBuf>,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+        #[command(flatten)]
+        robot: RobotArgs,
+    },
+    /// Evaluate a checkpoint with the paper's protocol (no action noise).
+    Eval {
+        #[arg(long)]
+        checkpoint: PathBuf,
+        #[arg(long, default_value_t = 10)]
+        episodes: usize,
+        /// Seed of the evaluation episodes [default: the run's seed].
+        #[arg(long)]
+        seed: Option<u64>,
+        #[arg(long)]
+        json: bool,
+        #[arg(long)]
+        threads: Option<usize>,
+        #[command(flatten)]
+        robot: RobotArgs,
+    },
+    /// Draw a run's learning curve (RUN/learning_curve.svg).
+    Plot { run: PathBuf },
     /// Run open-loop controls and write the state trace (MuJoCo layout).
     Trace {
         /// Controls CSV: one row per env step, one column per actuator.
@@ -62,11 +130,16 @@ enum Command {
         #[command(flatten)]
         robot: RobotArgs,
     },
-    /// Draw an episode top-down as SVG.
+    /// Draw an episode top-down as SVG: open-loop controls, or a trained
+    /// checkpoint (with each goal its controller set).
     Render {
-        /// A built-in scene (maze, gather) or a scene file.
-        #[arg(long, default_value = "gather")]
-        scene: String,
+        /// A built-in scene (maze, gather) or a scene file [default: gather,
+        /// or the checkpoint's].
+        #[arg(long)]
+        scene: Option<String>,
+        /// A trained checkpoint to run.
+        #[arg(long, conflicts_with = "controls")]
+        checkpoint: Option<PathBuf>,
         /// Episode seed (targets, objects).
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -117,6 +190,8 @@ enum BenchWhat {
     Mlp,
     /// A generation's ask + tell, rollouts excluded.
     Es,
+    /// Whole SHES generations on Gather, 1 and 2 threads.
+    Rollout,
     /// All of the above.
     All,
 }
@@ -132,9 +207,240 @@ fn extend(
     Ok(())
 }
 
+fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = threads {
+        if n == 0 {
+            bail!("--threads must be at least 1");
+        }
+        b = b.num_threads(n);
+    }
+    Ok(b.build()?)
+}
+
+fn read_controls(path: &Path, model: &RobotModel) -> Result<Vec<Vec<f64>>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    trace::parse_controls(&text, &path.display().to_string(), model.actuators.len())
+}
+
+/// A checkpoint with what it needs: its config (from the checkpoint), its
+/// scene (the run folder's scene.toml beside `checkpoints/`, else the config's).
+fn open_checkpoint(
+    path: &Path,
+    robot: RobotModel,
+) -> Result<(TrainConfig, World, Learner, LearnerState)> {
+    let (config_text, states) = checkpoint::load(path)?;
+    let config = TrainConfig::from_file(&config_text, &format!("{} (its config)", path.display()))?;
+    config.validate()?;
+    let run_scene = path
+        .parent()
+        .and_then(Path::parent)
+        .map(|run| run.join("scene.toml"));
+    let scene = match run_scene.filter(|p| p.exists()) {
+        Some(p) => Scene::parse(&std::fs::read_to_string(&p)?, &p.display().to_string())?,
+        None => Scene::load(&config.scene)?,
+    };
+    let world = World::new(&config, scene, robot);
+    let learner = Learner::new(&config, &world, Arc::new(AtomicBool::new(false)))?;
+    let state = learner
+        .state_from(states)
+        .map_err(|m| anyhow::anyhow!("{}: {m}", path.display()))?;
+    Ok((config, world, learner, state))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn train(
+    scene: Option<String>,
+    method: Option<Method>,
+    controller: Option<ControllerKind>,
+    config_file: Option<PathBuf>,
+    sets: Vec<String>,
+    generations: u64,
+    threads: Option<usize>,
+    seed: Option<u64>,
+    out: Option<PathBuf>,
+    resume: Option<PathBuf>,
+    quiet: bool,
+    robot: RobotModel,
+) -> Result<()> {
+    let cancel = Arc::new(AtomicBool::new(false));
+    {
+        let cancel = cancel.clone();
+        // A second Ctrl-C exits at once.
+        let _ = ctrlc::set_handler(move || {
+            if cancel.swap(true, Ordering::SeqCst) {
+                std::process::exit(130);
+            }
+        });
+    }
+    let mut run = match resume {
+        Some(dir) => {
+            let changed: Vec<&str> = [
+                ("--scene", scene.is_some()),
+                ("--method", method.is_some()),
+                ("--controller", controller.is_some()),
+                ("--config", config_file.is_some()),
+                ("--set", !sets.is_empty()),
+                ("--seed", seed.is_some()),
+                ("--out", out.is_some()),
+            ]
+            .into_iter()
+            .filter_map(|(flag, given)| given.then_some(flag))
+            .collect();
+            if !changed.is_empty() {
+                bail!(
+                    "--resume continues a run with its saved config: {} cannot be given with it (only --generations, --threads, --quiet)",
+                    changed.join(", ")
+                );
+            }
+            Run::open(&dir, robot, cancel.clone())?
+        }
+        None => {
+            let mut config = match &config_file {
+                Some(path) => {
+                    let text = std::fs::read_to_string(path)
+                        .with_context(|| format!("cannot read {}", path.display()))?;
+                    TrainConfig::from_file(&text, &path.display().to_string())?
+                }
+                None => TrainConfig::default(),
+            };
+            if let Some(s) = scene {
+                config.scene = s;
+            }
+            if let Some(m) = method {
+                config.method = m;
+            }
+            if let Some(c) = controller {
+                config.controller = c;
+            }
+            if let Some(s) = seed {
+                config.seed = s;
+            }
+            for s in &sets {
+                config.set(s)?;
+            }
+            let dir = out.unwrap_or_else(|| crate::train::default_run_dir(&config));
+            Run::create(&dir, config, robot, cancel.clone())?
+        }
+    };
+    let pool = pool(threads)?;
+    if !quiet {
+        eprintln!(
+            "run {}: {} on {}, {} policies x {} episodes x {} steps; building the noise table ({} values, {:.1} GB) on {} thread(s)",
+            run.dir.display(),
+            match run.config.method {
+                Method::Shes => "SHES",
+                Method::Es => "S-ES",
+            },
+            run.config.scene,
+            run.config.policies,
+            run.config.episodes,
+            run.config.episode_steps,
+            run.config.noise_table_size,
+            run.config.noise_table_size as f64 * 4e-9,
+            pool.current_num_threads()
+        );
+    }
+    let outcome = pool.install(|| -> Result<Outcome> {
+        let noise = crate::es::NoiseTable::new(run.config.noise_table_size, run.config.noise_seed);
+        run.train_until(generations, &noise, quiet)
+    })?;
+    match outcome {
+        Outcome::Finished => {
+            if !quiet {
+                eprintln!(
+                    "done: {} at generation {}; learning curve in {}",
+                    run.dir.display(),
+                    run.state.generation(),
+                    run.dir.join("learning_curve.svg").display()
+                );
+            }
+            Ok(())
+        }
+        Outcome::Interrupted => Err(Interrupted.into()),
+    }
+}
+
 pub fn run() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
+        Command::Train {
+            scene,
+            method,
+            controller,
+            config,
+            sets,
+            generations,
+            threads,
+            seed,
+            out,
+            resume,
+            quiet,
+            robot,
+        } => train(
+            scene,
+            method,
+            controller,
+            config,
+            sets,
+            generations,
+            threads,
+            seed,
+            out,
+            resume,
+            quiet,
+            robot.load()?,
+        )?,
+        Command::Eval {
+            checkpoint,
+            episodes,
+            seed,
+            json,
+            threads,
+            robot,
+        } => {
+            anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
+            let (config, world, learner, state) = open_checkpoint(&checkpoint, robot.load()?)?;
+            let report = pool(threads)?.install(|| {
+                learner.evaluate(&world, &state, episodes, seed.unwrap_or(config.seed))
+            });
+            if json {
+                let mut v = serde_json::to_value(&report)?;
+                v["generation"] = state.generation().into();
+                v["env_steps"] = state.env_steps().into();
+                v["scene"] = config.scene.clone().into();
+                println!("{v}");
+            } else {
+                let what = match world.scene {
+                    Scene::Gather(_) => "apples - bombs",
+                    Scene::Maze(_) => "success rate at the evaluation target",
+                };
+                println!(
+                    "{}: generation {}, {:.2} M env steps",
+                    checkpoint.display(),
+                    state.generation(),
+                    state.env_steps() as f64 / 1e6
+                );
+                println!(
+                    "  score ({what}) over {episodes} episodes: {:.3}",
+                    report.score
+                );
+                println!("  per episode: {:?}", report.scores);
+                if let Some(r) = report.goal_reach_rate {
+                    println!("  primitive goal-reach rate: {:.3}", r);
+                }
+            }
+        }
+        Command::Plot { run } => {
+            anyhow::ensure!(
+                run.join("metrics.jsonl").exists(),
+                "{} has no metrics.jsonl",
+                run.display()
+            );
+            crate::train::plot::write(&run)?;
+            eprintln!("wrote {}", run.join("learning_curve.svg").display());
+        }
         Command::Trace {
             controls,
             out,
@@ -143,25 +449,19 @@ pub fn run() -> Result<()> {
             robot,
         } => {
             let model = robot.load()?;
-            let text = std::fs::read_to_string(&controls)
-                .with_context(|| format!("cannot read {}", controls.display()))?;
-            let rows = trace::parse_controls(
-                &text,
-                &controls.display().to_string(),
-                model.actuators.len(),
-            )?;
+            let rows = read_controls(&controls, &model)?;
             let qpos0 = match init_qpos {
                 Some(q) => trace::parse_qpos(&q, model.nq())?,
                 None => model.reference_qpos(),
             };
             let base = if fixed_base { Base::Fixed } else { Base::Free };
-            let config = PhysicsConfig::default();
-            let trace_rows = trace::run(&model, &config, base, &qpos0, &rows)?;
+            let trace_rows = trace::run(&model, &PhysicsConfig::default(), base, &qpos0, &rows)?;
             trace::write_csv(&out, model.nq(), model.nv(), &trace_rows)?;
             eprintln!("wrote {} rows to {}", trace_rows.len(), out.display());
         }
         Command::Render {
             scene,
+            checkpoint,
             seed,
             controls,
             training,
@@ -169,26 +469,43 @@ pub fn run() -> Result<()> {
             robot,
         } => {
             let model = robot.load()?;
-            let scene = Scene::load(&scene)?;
-            let rows = match controls {
-                Some(path) => {
-                    let text = std::fs::read_to_string(&path)
-                        .with_context(|| format!("cannot read {}", path.display()))?;
-                    trace::parse_controls(
-                        &text,
-                        &path.display().to_string(),
-                        model.actuators.len(),
-                    )?
-                }
-                None => Vec::new(),
-            };
             let mode = if training {
                 Mode::Training
             } else {
                 Mode::Evaluation
             };
-            let record =
-                render::run_episode(&scene, &model, &PhysicsConfig::default(), seed, mode, &rows);
+            let record = match checkpoint {
+                Some(path) => {
+                    let (_, world, learner, state) = open_checkpoint(&path, model)?;
+                    let scene = match scene {
+                        Some(s) => Scene::load(&s)?,
+                        None => world.scene.clone(),
+                    };
+                    render::record_episode(
+                        &scene,
+                        &world.robot,
+                        &world.physics,
+                        seed,
+                        mode,
+                        |env, seed, record| learner.drive(&state, env, seed, record),
+                    )
+                }
+                None => {
+                    let scene = Scene::load(scene.as_deref().unwrap_or("gather"))?;
+                    let rows = match controls {
+                        Some(path) => read_controls(&path, &model)?,
+                        None => Vec::new(),
+                    };
+                    render::record_episode(
+                        &scene,
+                        &model,
+                        &PhysicsConfig::default(),
+                        seed,
+                        mode,
+                        render::open_loop(&rows),
+                    )
+                }
+            };
             crate::fsutil::write_atomically(&out, render::svg(&record).as_bytes())
                 .with_context(|| format!("cannot write {}", out.display()))?;
             eprintln!("{} -> {}", record.title, out.display());
@@ -287,6 +604,20 @@ pub fn run() -> Result<()> {
                     println!(
                         "es ask+tell, {} rollouts, {} params: {:.2} ms on {} thread(s) (median)",
                         b.population, b.params, b.es_generation_overhead_ms, b.threads
+                    );
+                }
+                extend(&mut report, &b)?;
+            }
+            if wants(BenchWhat::Rollout) {
+                let b = bench::rollout(&robot.load()?, runs.min(3))?;
+                if !json {
+                    println!(
+                        "SHES rollouts on Ant Gather ({} policies x {} steps a generation): 1 thread {:.0}, 2 threads {:.0} env steps/s ({:.2}x)",
+                        b.rollout_policies,
+                        b.rollout_episode_steps,
+                        b.rollout_1thread_env_steps_per_s,
+                        b.rollout_2threads_env_steps_per_s,
+                        b.rollout_thread_scaling
                     );
                 }
                 extend(&mut report, &b)?;

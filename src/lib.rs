@@ -14,7 +14,11 @@
 //!   observation normalisation;
 //! - [`es`]: Scalable Evolution Strategies: noise table, ranks, Adam, the
 //!   strategy (ask/tell), parallel evaluation, checkpoints;
+//! - [`hrl`]: the SHES hierarchy (controller, primitive, goal encodings,
+//!   primitive reward) and its co-evolution;
 //! - [`toy`]: small problems to test the optimiser on;
+//! - [`train`]: the training loop, run folders, metrics, checkpoints,
+//!   evaluation, learning curves;
 //! - [`bench`]: throughput measurements;
 //! - [`fsutil`]: atomic file writes;
 //! - [`cli`]: the `shes` command.
@@ -24,6 +28,7 @@ pub mod cli;
 pub mod env;
 pub mod es;
 pub mod fsutil;
+pub mod hrl;
 pub mod physics;
 pub mod policy;
 pub mod render;
@@ -32,3 +37,4 @@ pub mod scene;
 pub mod sensors;
 pub mod toy;
 pub mod trace;
+pub mod train;

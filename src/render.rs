@@ -22,59 +22,38 @@ pub struct EpisodeRecord {
     /// Drawn as a circle around each target (the maze's success radius).
     pub target_radius: Option<f64>,
     pub objects: Vec<Object>,
+    /// Controller goals: (torso when set, absolute target).
+    pub goals: Vec<([f64; 2], [f64; 2])>,
     pub total_reward: f64,
     pub steps: u64,
 }
 
-/// Runs one episode of `scene` from `seed` under `controls` (one row per
-/// step; zeros once they run out) until it ends.
-pub fn run_episode(
+/// Runs one episode of `scene` from `seed`, `drive` choosing the actions
+/// (and filling the record's path, goals, reward and steps), and returns
+/// what a picture shows of it.
+pub fn record_episode(
     scene: &Scene,
     robot: &RobotModel,
     physics: &PhysicsConfig,
     seed: u64,
     mode: Mode,
-    controls: &[Vec<f64>],
+    drive: impl FnOnce(&mut dyn Env, u64, &mut EpisodeRecord),
 ) -> EpisodeRecord {
-    let zeros = vec![0.0; robot.actuators.len()];
     let mut record = EpisodeRecord {
         walls: scene.walls(),
         ..EpisodeRecord::default()
     };
-    fn drive<E: Env>(
-        env: &mut TimeLimit<E>,
-        seed: u64,
-        controls: &[Vec<f64>],
-        zeros: &[f64],
-        record: &mut EpisodeRecord,
-    ) {
-        let obs = env.reset(seed);
-        record.path.push([f64::from(obs[0]), f64::from(obs[1])]);
-        loop {
-            let action = controls
-                .get(record.steps as usize)
-                .map_or(zeros, |c| c.as_slice());
-            let step = env.step(action);
-            record.total_reward += step.reward;
-            record.steps += 1;
-            record.path.push([step.info.torso[0], step.info.torso[1]]);
-            if step.terminated || step.truncated {
-                break;
-            }
-        }
-        record.targets = env.targets();
-    }
     match scene {
         Scene::Maze(m) => {
             let mut env = TimeLimit::new(
                 AntMaze::new(m.clone(), robot.clone(), physics.clone(), mode),
                 m.episode_steps,
             );
-            drive(&mut env, seed, controls, &zeros, &mut record);
+            drive(&mut env, seed, &mut record);
+            record.targets = env.targets();
             record.target_radius = Some(m.evaluation.success_radius);
             let last = record.path.last().copied().unwrap_or_default();
-            let target = record.targets[0];
-            let d = crate::env::distance_2d(last, target);
+            let d = crate::env::distance_2d(last, record.targets[0]);
             record.title = format!(
                 "Ant Maze, seed {seed}: {} steps, final distance to target {d:.2} m",
                 record.steps
@@ -85,7 +64,7 @@ pub fn run_episode(
                 AntGather::new(g.clone(), robot.clone(), physics.clone()),
                 g.episode_steps,
             );
-            drive(&mut env, seed, controls, &zeros, &mut record);
+            drive(&mut env, seed, &mut record);
             record.objects = env.env.objects().to_vec();
             let apples = record
                 .objects
@@ -104,6 +83,29 @@ pub fn run_episode(
         }
     }
     record
+}
+
+/// A driver for [`record_episode`]: open-loop `controls`, one row per step,
+/// zeros once they run out, until the episode ends.
+pub fn open_loop(controls: &[Vec<f64>]) -> impl FnOnce(&mut dyn Env, u64, &mut EpisodeRecord) + '_ {
+    move |env, seed, record| {
+        let zeros = vec![0.0; env.action_size()];
+        env.reset(seed);
+        let (torso, _) = env.torso_pose();
+        record.path.push([torso[0], torso[1]]);
+        loop {
+            let action = controls
+                .get(record.steps as usize)
+                .map_or(zeros.as_slice(), |c| c.as_slice());
+            let step = env.step(action);
+            record.total_reward += step.reward;
+            record.steps += 1;
+            record.path.push([step.info.torso[0], step.info.torso[1]]);
+            if step.terminated || step.truncated {
+                break;
+            }
+        }
+    }
 }
 
 /// The SVG text of a record.
@@ -133,7 +135,12 @@ pub fn svg(record: &EpisodeRecord) -> String {
             0.0,
         );
     }
-    for &p in record.path.iter().chain(&record.targets) {
+    for &p in record
+        .path
+        .iter()
+        .chain(&record.targets)
+        .chain(record.goals.iter().map(|g| &g.1))
+    {
         grow(p, 1.0);
     }
     for o in &record.objects {
@@ -212,6 +219,18 @@ pub fn svg(record: &EpisodeRecord) -> String {
             r##"<circle cx="{x:.1}" cy="{y:.1}" r="5" fill="#d1342f"/>"##
         );
     }
+    for &(from, target) in &record.goals {
+        let (x1, y1) = to(from);
+        let (x2, y2) = to(target);
+        let _ = writeln!(
+            s,
+            r##"<line x1="{x1:.1}" y1="{y1:.1}" x2="{x2:.1}" y2="{y2:.1}" stroke="#e08a1e" stroke-width="1" stroke-dasharray="3 2"/>"##
+        );
+        let _ = writeln!(
+            s,
+            r##"<circle cx="{x2:.1}" cy="{y2:.1}" r="3.5" fill="#e08a1e"/>"##
+        );
+    }
     if let Some(&start) = record.path.first() {
         let points: Vec<String> = record
             .path
@@ -274,6 +293,7 @@ mod tests {
                     eaten_at: Some(4),
                 },
             ],
+            goals: vec![([3.0, 3.0], [6.0, 2.0])],
             total_reward: 0.0,
             steps: 1,
         };

@@ -172,6 +172,10 @@ impl Env for AntGather {
         self.body.num_controls()
     }
 
+    fn torso_pose(&self) -> ([f64; 3], f64) {
+        self.body.torso()
+    }
+
     fn reset(&mut self, seed: u64) -> &[f32] {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         self.place_objects(&mut rng);

@@ -113,6 +113,10 @@ impl Env for AntMaze {
         self.body.num_controls()
     }
 
+    fn torso_pose(&self) -> ([f64; 3], f64) {
+        self.body.torso()
+    }
+
     fn reset(&mut self, seed: u64) -> &[f32] {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         self.target = match self.mode {

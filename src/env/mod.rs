@@ -61,6 +61,9 @@ pub trait Env: Send {
     fn reset(&mut self, seed: u64) -> &[f32];
     /// Applies `action` (clamped to the actuators' ranges) for one env step.
     fn step(&mut self, action: &[f64]) -> Step<'_>;
+    /// The torso's position (m) and yaw (rad) now (as `info` reports after
+    /// a step; also valid right after reset).
+    fn torso_pose(&self) -> ([f64; 3], f64);
     /// The targets an episode shows in pictures (the maze's goal).
     fn targets(&self) -> Vec<[f64; 2]> {
         Vec::new()
@@ -97,6 +100,9 @@ impl<E: Env> Env for TimeLimit<E> {
         let mut step = self.env.step(action);
         step.truncated = limit_reached && !step.terminated;
         step
+    }
+    fn torso_pose(&self) -> ([f64; 3], f64) {
+        self.env.torso_pose()
     }
     fn targets(&self) -> Vec<[f64; 2]> {
         self.env.targets()

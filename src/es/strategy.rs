@@ -141,6 +141,18 @@ pub struct EsState {
 }
 
 impl EsState {
+    /// The start of a run from `theta`, normalising `obs_dim` inputs.
+    pub fn from_params(theta: Vec<f32>, obs_dim: usize) -> EsState {
+        EsState {
+            adam: AdamState::new(theta.len()),
+            theta,
+            obs: ObsStats::new(obs_dim),
+            generation: 0,
+            env_steps: 0,
+            failed_rollouts: 0,
+        }
+    }
+
     /// The start of a run on `task`.
     pub fn new<T: Task>(task: &T, config: &EsConfig) -> EsState {
         let theta = task.initial_params(derive_seed(config.seed, 0x1417));
@@ -277,24 +289,38 @@ impl Strategy {
     /// index, weight) pairs, weights already divided by the number of
     /// rollouts; returns |l2·θ − g|. The mirrored [`Strategy::tell`] and the
     /// hierarchy's groups of four both update through here.
-    pub fn apply_gradient(&self, state: &mut EsState, noise: &NoiseTable, weighted: &[(usize, f32)]) -> f64 {
+    pub fn apply_gradient(
+        &self,
+        state: &mut EsState,
+        noise: &NoiseTable,
+        weighted: &[(usize, f32)],
+    ) -> f64 {
         let n = state.theta.len();
         let mut direction = vec![0.0f32; n];
         let theta = &state.theta;
-        direction.par_chunks_mut(GRAD_CHUNK).enumerate().for_each(|(c, out)| {
-            let start = c * GRAD_CHUNK;
-            for &(index, w) in weighted {
-                let eps = noise.slice(index + start, out.len());
-                for (o, e) in out.iter_mut().zip(eps) {
-                    *o += w * e;
+        direction
+            .par_chunks_mut(GRAD_CHUNK)
+            .enumerate()
+            .for_each(|(c, out)| {
+                let start = c * GRAD_CHUNK;
+                for &(index, w) in weighted {
+                    let eps = noise.slice(index + start, out.len());
+                    for (o, e) in out.iter_mut().zip(eps) {
+                        *o += w * e;
+                    }
                 }
-            }
-            for (o, t) in out.iter_mut().zip(&theta[start..]) {
-                *o = self.config.l2 * t - *o;
-            }
-        });
-        let grad_norm = direction.iter().map(|&d| f64::from(d) * f64::from(d)).sum::<f64>().sqrt();
-        state.adam.step(&self.config.adam(), &mut state.theta, &direction);
+                for (o, t) in out.iter_mut().zip(&theta[start..]) {
+                    *o = self.config.l2 * t - *o;
+                }
+            });
+        let grad_norm = direction
+            .iter()
+            .map(|&d| f64::from(d) * f64::from(d))
+            .sum::<f64>()
+            .sqrt();
+        state
+            .adam
+            .step(&self.config.adam(), &mut state.theta, &direction);
         grad_norm
     }
 

@@ -77,7 +77,7 @@ pub fn episode_seed(seed: u64, generation: u64, rollout: u64, episode: u64) -> u
 }
 
 /// Whether rollout `rollout` of `generation` contributes its observations.
-fn records_obs(config: &EsConfig, generation: u64, rollout: u64) -> bool {
+pub fn records_obs(config: &EsConfig, generation: u64, rollout: u64) -> bool {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(derive_seed(
         derive_seed(config.seed ^ 0x0B5E_57A7, generation),
         rollout,

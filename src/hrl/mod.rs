@@ -1,0 +1,399 @@
+//! The SHES hierarchy: a controller that sets a goal every `c` steps and a
+//! primitive that walks to it, each its own tanh MLP with its own
+//! observation statistics.
+//!
+//! - **Controller** (every `interval` steps, on the env observation):
+//!   `direct`: two tanh outputs × `distance` k give a relative (x, y) goal,
+//!   each coordinate pushed out to at least 1/√2 in magnitude (sign kept),
+//!   so a goal is always at least 1 m away; `onehot`: d outputs tied to d
+//!   equal directions around the robot (relative to its yaw; direction h
+//!   points at the centre of sensor bin h, −π + (h + ½)·2π/d), the argmax
+//!   o_h sets the goal max(o_h·k, 1) m along its direction. The absolute
+//!   target then stays fixed until the next controller step.
+//! - **Primitive** (every step): input [goal encoding (3), env observation];
+//!   `angle` (default): sin θ, cos θ, d_c/1000 with θ the bearing of the
+//!   target minus the torso's yaw and d_c the distance when the goal was set;
+//!   `vector`: the unit vector to the target in the world frame and the
+//!   current distance d_t/1000. Output: the 8 torques (tanh × 30).
+//! - **Primitive reward** each step: 1 − d_t/d_c + (1 if d_t < 1 else 0).
+//!
+//! [`run_episode`] runs one episode of the hierarchy; [`shes`] co-evolves
+//! the two networks.
+
+pub mod shes;
+
+use rand::{SeedableRng, rngs::Xoshiro256PlusPlus};
+use serde::{Deserialize, Serialize};
+
+use crate::env::{Env, distance_2d};
+use crate::policy::mlp::standard_normal;
+use crate::policy::{Mlp, MlpScratch, ObsNorm, ObsStats};
+use crate::sensors::wrap_angle;
+
+/// Inputs the goal encoding adds in front of the env observation.
+pub const GOAL_INPUTS: usize = 3;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ControllerKind {
+    /// A relative (x, y) goal.
+    Direct,
+    /// One output per direction around the robot.
+    Onehot,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum GoalEncoding {
+    /// sin θ, cos θ, d_c / 1000 in the torso's frame.
+    Angle,
+    /// Unit vector to the target (world frame), d_t / 1000.
+    Vector,
+}
+
+/// The hierarchy's shape and constants (configuration only).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Hierarchy {
+    pub controller: Mlp,
+    pub primitive: Mlp,
+    pub kind: ControllerKind,
+    pub encoding: GoalEncoding,
+    /// Env steps between controller steps (c).
+    pub interval: u64,
+    /// Largest goal distance (k).
+    pub distance: f64,
+}
+
+impl Hierarchy {
+    /// Networks for an env with `obs_size` observations and `actions`
+    /// torques of ±`action_scale`; one-hot controllers get `directions`
+    /// outputs.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        obs_size: usize,
+        actions: usize,
+        action_scale: f32,
+        hidden: &[usize],
+        kind: ControllerKind,
+        directions: usize,
+        encoding: GoalEncoding,
+        interval: u64,
+        distance: f64,
+    ) -> Hierarchy {
+        let controller = match kind {
+            ControllerKind::Direct => Mlp::new(obs_size, hidden, 2, distance as f32),
+            ControllerKind::Onehot => Mlp::new(obs_size, hidden, directions, 1.0),
+        };
+        Hierarchy {
+            controller,
+            primitive: Mlp::new(GOAL_INPUTS + obs_size, hidden, actions, action_scale),
+            kind,
+            encoding,
+            interval,
+            distance,
+        }
+    }
+
+    /// The relative goal (world frame) from the controller's output, for a
+    /// robot facing `yaw`.
+    pub fn goal(&self, output: &[f32], yaw: f64) -> [f64; 2] {
+        match self.kind {
+            ControllerKind::Direct => {
+                let push = |v: f32| {
+                    let v = f64::from(v);
+                    let floor = std::f64::consts::FRAC_1_SQRT_2;
+                    if v.abs() < floor {
+                        floor.copysign(if v == 0.0 { 1.0 } else { v })
+                    } else {
+                        v
+                    }
+                };
+                [push(output[0]), push(output[1])]
+            }
+            ControllerKind::Onehot => {
+                let d = output.len();
+                let mut h = 0;
+                for (i, &o) in output.iter().enumerate() {
+                    if o > output[h] {
+                        h = i;
+                    }
+                }
+                let width = std::f64::consts::TAU / d as f64;
+                let angle = yaw - std::f64::consts::PI + (h as f64 + 0.5) * width;
+                let r = (f64::from(output[h]) * self.distance).max(1.0);
+                [r * libm::cos(angle), r * libm::sin(angle)]
+            }
+        }
+    }
+
+    /// Writes the primitive's goal inputs.
+    pub fn encode(&self, torso: [f64; 2], yaw: f64, target: [f64; 2], d_c: f64, out: &mut [f32]) {
+        let (dx, dy) = (target[0] - torso[0], target[1] - torso[1]);
+        let d_t = (dx * dx + dy * dy).sqrt();
+        match self.encoding {
+            GoalEncoding::Angle => {
+                let theta = wrap_angle(libm::atan2(dy, dx) - yaw);
+                out[0] = libm::sin(theta) as f32;
+                out[1] = libm::cos(theta) as f32;
+                out[2] = (d_c / 1000.0) as f32;
+            }
+            GoalEncoding::Vector => {
+                let (ux, uy) = if d_t > 0.0 {
+                    (dx / d_t, dy / d_t)
+                } else {
+                    (0.0, 0.0)
+                };
+                out[0] = ux as f32;
+                out[1] = uy as f32;
+                out[2] = (d_t / 1000.0) as f32;
+            }
+        }
+    }
+}
+
+/// The primitive's reward for being `d_t` from a target set `d_c` away.
+pub fn primitive_reward(d_t: f64, d_c: f64) -> f64 {
+    1.0 - d_t / d_c + if d_t < 1.0 { 1.0 } else { 0.0 }
+}
+
+/// One episode's totals.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EpisodeOutcome {
+    /// The env's return (the controller's fitness).
+    pub env_return: f64,
+    /// The primitive's return.
+    pub primitive_return: f64,
+    pub steps: u64,
+    /// The physics failed: the rollout ranks lowest.
+    pub failed: bool,
+    /// Goals the controller set, and those the torso came within 1 m of.
+    pub goals_set: u32,
+    pub goals_reached: u32,
+    /// The last step's info (the evaluation score reads it).
+    pub last: crate::env::Info,
+}
+
+/// Parameters, frozen statistics and scratch for running the hierarchy.
+pub struct Policies<'a> {
+    pub controller: &'a [f32],
+    pub primitive: &'a [f32],
+    pub controller_norm: &'a ObsNorm,
+    pub primitive_norm: &'a ObsNorm,
+}
+
+/// Reusable buffers for [`run_episode`].
+pub struct Scratch {
+    controller: MlpScratch,
+    primitive: MlpScratch,
+    ctrl_in: Vec<f32>,
+    ctrl_out: Vec<f32>,
+    prim_raw: Vec<f32>,
+    prim_in: Vec<f32>,
+    torques: Vec<f32>,
+    action: Vec<f64>,
+}
+
+impl Scratch {
+    pub fn new(h: &Hierarchy) -> Scratch {
+        Scratch {
+            controller: h.controller.scratch(),
+            primitive: h.primitive.scratch(),
+            ctrl_in: vec![0.0; h.controller.inputs()],
+            ctrl_out: vec![0.0; h.controller.outputs()],
+            prim_raw: vec![0.0; h.primitive.inputs()],
+            prim_in: vec![0.0; h.primitive.inputs()],
+            torques: vec![0.0; h.primitive.outputs()],
+            action: vec![0.0; h.primitive.outputs()],
+        }
+    }
+}
+
+/// Where an episode's observations go when its rollout contributes them.
+pub struct ObsSinks<'a> {
+    pub controller: &'a mut ObsStats,
+    pub primitive: &'a mut ObsStats,
+}
+
+/// What a watcher of an episode hears (for pictures).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Event {
+    /// The controller set `target` (absolute) with the torso at `torso`.
+    Goal {
+        step: u64,
+        torso: [f64; 2],
+        target: [f64; 2],
+    },
+    /// The torso after a step.
+    Moved { torso: [f64; 2] },
+}
+
+/// Receives an episode's [`Event`]s.
+pub type Watcher<'a> = &'a mut dyn FnMut(Event);
+
+/// Runs one episode of the hierarchy in `env` from `seed`; `action_noise`
+/// is the standard deviation of the noise added to each torque.
+#[allow(clippy::too_many_arguments)]
+pub fn run_episode(
+    h: &Hierarchy,
+    env: &mut dyn Env,
+    policies: &Policies,
+    seed: u64,
+    action_noise: f32,
+    scratch: &mut Scratch,
+    mut sinks: Option<ObsSinks>,
+    mut watcher: Option<Watcher>,
+) -> EpisodeOutcome {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(crate::es::noise::derive_seed(seed, 0xAC71));
+    let mut out = EpisodeOutcome::default();
+    let mut target = [0.0; 2];
+    let mut d_c = 1.0;
+    let mut reached = false;
+    let mut obs_len = env.obs_size();
+    let obs = env.reset(seed);
+    scratch.prim_raw[GOAL_INPUTS..].copy_from_slice(obs);
+    let (mut torso3, mut yaw) = env.torso_pose();
+    loop {
+        let torso = [torso3[0], torso3[1]];
+        let env_obs = &scratch.prim_raw[GOAL_INPUTS..GOAL_INPUTS + obs_len];
+        if out.steps.is_multiple_of(h.interval) {
+            if let Some(s) = sinks.as_mut() {
+                s.controller.push(env_obs);
+            }
+            policies
+                .controller_norm
+                .apply(env_obs, &mut scratch.ctrl_in);
+            h.controller.forward(
+                policies.controller,
+                &scratch.ctrl_in,
+                &mut scratch.controller,
+                &mut scratch.ctrl_out,
+            );
+            let rel = h.goal(&scratch.ctrl_out, yaw);
+            target = [torso[0] + rel[0], torso[1] + rel[1]];
+            d_c = (rel[0] * rel[0] + rel[1] * rel[1]).sqrt();
+            out.goals_set += 1;
+            reached = false;
+            if let Some(w) = watcher.as_mut() {
+                w(Event::Goal {
+                    step: out.steps,
+                    torso,
+                    target,
+                });
+            }
+        }
+        let (goal_inputs, _) = scratch.prim_raw.split_at_mut(GOAL_INPUTS);
+        h.encode(torso, yaw, target, d_c, goal_inputs);
+        if let Some(s) = sinks.as_mut() {
+            s.primitive.push(&scratch.prim_raw);
+        }
+        policies
+            .primitive_norm
+            .apply(&scratch.prim_raw, &mut scratch.prim_in);
+        h.primitive.forward(
+            policies.primitive,
+            &scratch.prim_in,
+            &mut scratch.primitive,
+            &mut scratch.torques,
+        );
+        for (a, &t) in scratch.action.iter_mut().zip(&scratch.torques) {
+            let noise = if action_noise > 0.0 {
+                action_noise * standard_normal(&mut rng)
+            } else {
+                0.0
+            };
+            *a = f64::from(t + noise);
+        }
+        let step = env.step(&scratch.action);
+        out.steps += 1;
+        out.last = step.info;
+        if step.info.failed {
+            out.failed = true;
+            break;
+        }
+        out.env_return += step.reward;
+        torso3 = step.info.torso;
+        yaw = step.info.yaw;
+        if let Some(w) = watcher.as_mut() {
+            w(Event::Moved {
+                torso: [torso3[0], torso3[1]],
+            });
+        }
+        let d_t = distance_2d([torso3[0], torso3[1]], target);
+        out.primitive_return += primitive_reward(d_t, d_c);
+        if d_t < 1.0 && !reached {
+            reached = true;
+            out.goals_reached += 1;
+        }
+        if step.terminated || step.truncated {
+            break;
+        }
+        obs_len = step.obs.len();
+        scratch.prim_raw[GOAL_INPUTS..GOAL_INPUTS + obs_len].copy_from_slice(step.obs);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hierarchy(kind: ControllerKind, encoding: GoalEncoding) -> Hierarchy {
+        Hierarchy::new(50, 8, 30.0, &[4], kind, 10, encoding, 25, 5.0)
+    }
+
+    #[test]
+    fn direct_goals_are_pushed_out_to_one_over_root_two() {
+        let h = hierarchy(ControllerKind::Direct, GoalEncoding::Angle);
+        let r = std::f64::consts::FRAC_1_SQRT_2;
+        assert_eq!(h.goal(&[0.1, -0.2], 0.0), [r, -r]);
+        assert_eq!(h.goal(&[0.0, 3.0], 1.0), [r, 3.0]);
+        assert_eq!(h.goal(&[-4.5, 5.0], 0.0), [-4.5, 5.0]);
+    }
+
+    #[test]
+    fn onehot_goals_follow_the_argmax_direction() {
+        let h = hierarchy(ControllerKind::Onehot, GoalEncoding::Angle);
+        // Output 5 is the bin starting straight ahead: its centre is +18°.
+        let mut o = [0.0f32; 10];
+        o[5] = 0.8;
+        let g = h.goal(&o, 0.0);
+        let a = 18f64.to_radians();
+        assert!((g[0] - 4.0 * a.cos()).abs() < 1e-6 && (g[1] - 4.0 * a.sin()).abs() < 1e-6, "{g:?}");
+        // Rotating the robot rotates the goal; a small output still gives 1 m.
+        o[5] = 0.05;
+        let g = h.goal(&o, std::f64::consts::FRAC_PI_2);
+        assert!(((g[0] * g[0] + g[1] * g[1]).sqrt() - 1.0).abs() < 1e-9);
+        assert!(g[1] > 0.9, "facing +y, bin 5 points near +y: {g:?}");
+    }
+
+    #[test]
+    fn encodings() {
+        let mut out = [0.0f32; 3];
+        let h = hierarchy(ControllerKind::Direct, GoalEncoding::Angle);
+        // Target straight to the left of a robot facing +x.
+        h.encode([1.0, 1.0], 0.0, [1.0, 3.0], 2.5, &mut out);
+        assert!(
+            (out[0] - 1.0).abs() < 1e-6 && out[1].abs() < 1e-6 && (out[2] - 0.0025).abs() < 1e-9
+        );
+        // Facing +y, the same target is straight ahead.
+        h.encode(
+            [1.0, 1.0],
+            std::f64::consts::FRAC_PI_2,
+            [1.0, 3.0],
+            2.5,
+            &mut out,
+        );
+        assert!(out[0].abs() < 1e-6 && (out[1] - 1.0).abs() < 1e-6);
+        let v = hierarchy(ControllerKind::Direct, GoalEncoding::Vector);
+        v.encode([1.0, 1.0], 0.7, [4.0, 5.0], 9.0, &mut out);
+        assert_eq!(out, [0.6, 0.8, 0.005]);
+    }
+
+    #[test]
+    fn primitive_reward_terms() {
+        assert_eq!(primitive_reward(5.0, 5.0), 0.0);
+        assert_eq!(primitive_reward(2.5, 5.0), 0.5);
+        assert_eq!(primitive_reward(0.5, 5.0), 1.9);
+        assert_eq!(primitive_reward(10.0, 5.0), -1.0);
+    }
+}

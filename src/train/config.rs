@@ -1,0 +1,285 @@
+//! The training configuration: one flat table of keys, as `--set key=value`
+//! takes them and as `RUN/config.toml` records them.
+//!
+//! Layers, later ones winning: the paper's defaults ([`TrainConfig::default`]),
+//! `--config FILE.toml`, the named flags (`--scene`, `--method`,
+//! `--controller`, `--seed`), then each `--set`. Unknown keys and bad values
+//! are errors naming the key.
+
+use serde::{Deserialize, Serialize};
+
+use crate::es::EsConfig;
+use crate::hrl::{ControllerKind, GoalEncoding};
+
+/// What is trained.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// The hierarchy: controller and primitive co-evolved.
+    Shes,
+    /// One flat policy by S-ES (the baseline).
+    Es,
+}
+
+/// Every setting of a run. Defaults: the paper's (appendix A.2.2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    /// `maze`, `gather` or a scene file (copied into the run folder).
+    pub scene: String,
+    pub method: Method,
+    pub controller: ControllerKind,
+    pub goal_encoding: GoalEncoding,
+    /// Directions of the one-hot controller; 0: the scene's sensor bins
+    /// (Gather) or 8 (Maze).
+    pub onehot_directions: usize,
+    /// Rollouts per generation.
+    pub policies: usize,
+    /// Episodes per rollout.
+    pub episodes: usize,
+    /// Env steps per episode (overrides the scene's).
+    pub episode_steps: u64,
+    pub noise_table_size: usize,
+    pub noise_seed: u64,
+    pub seed: u64,
+    pub sigma: f32,
+    pub lr: f32,
+    pub beta1: f32,
+    pub beta2: f32,
+    pub adam_epsilon: f32,
+    pub l2: f32,
+    pub action_noise: f32,
+    /// Fraction of rollouts whose observations update the statistics.
+    pub obs_fraction: f64,
+    /// Env steps between controller steps (c).
+    pub controller_interval: u64,
+    /// Largest goal distance (k, metres).
+    pub controller_distance: f64,
+    /// Hidden layer sizes of every network.
+    pub hidden: Vec<usize>,
+    /// Generations between evaluations (0: never) and their episodes.
+    pub eval_every: u64,
+    pub eval_episodes: usize,
+    /// Generations between checkpoints (the last one is always written).
+    pub checkpoint_every: u64,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        let es = EsConfig::default();
+        TrainConfig {
+            scene: "gather".into(),
+            method: Method::Shes,
+            controller: ControllerKind::Direct,
+            goal_encoding: GoalEncoding::Angle,
+            onehot_directions: 0,
+            policies: es.population,
+            episodes: es.episodes,
+            episode_steps: 500,
+            noise_table_size: es.noise_table_size,
+            noise_seed: es.noise_seed,
+            seed: 0,
+            sigma: es.sigma,
+            lr: es.lr,
+            beta1: es.beta1,
+            beta2: es.beta2,
+            adam_epsilon: es.adam_epsilon,
+            l2: es.l2,
+            action_noise: es.action_noise,
+            obs_fraction: es.obs_fraction,
+            controller_interval: 25,
+            controller_distance: 5.0,
+            hidden: crate::policy::DEFAULT_HIDDEN.to_vec(),
+            eval_every: 10,
+            eval_episodes: 10,
+            checkpoint_every: 10,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("{file}: {message}")]
+    File { file: String, message: String },
+    #[error("--set {key}: {message}")]
+    Set { key: String, message: String },
+    #[error("config: {key}: {message}")]
+    Invalid { key: String, message: String },
+}
+
+impl TrainConfig {
+    /// The ES settings both networks share.
+    pub fn es(&self) -> EsConfig {
+        EsConfig {
+            population: self.policies,
+            episodes: self.episodes,
+            sigma: self.sigma,
+            lr: self.lr,
+            beta1: self.beta1,
+            beta2: self.beta2,
+            adam_epsilon: self.adam_epsilon,
+            l2: self.l2,
+            action_noise: self.action_noise,
+            obs_fraction: self.obs_fraction,
+            noise_table_size: self.noise_table_size,
+            noise_seed: self.noise_seed,
+            seed: self.seed,
+        }
+    }
+
+    /// Reads a config file (any subset of the keys).
+    pub fn from_file(text: &str, file: &str) -> Result<TrainConfig, ConfigError> {
+        toml::from_str(text).map_err(|e| ConfigError::File {
+            file: file.into(),
+            message: e.to_string(),
+        })
+    }
+
+    /// The TOML text written to `RUN/config.toml` and into checkpoints.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a config always serialises")
+    }
+
+    /// Applies `key=value`; the value is a TOML literal (`0.05`, `[64, 64]`,
+    /// `"maze"`), a bare word counting as a string.
+    pub fn set(&mut self, assignment: &str) -> Result<(), ConfigError> {
+        let (key, value) = assignment.split_once('=').ok_or_else(|| ConfigError::Set {
+            key: assignment.into(),
+            message: "expected key=value".into(),
+        })?;
+        let (key, value) = (key.trim(), value.trim());
+        let err = |message: String| ConfigError::Set {
+            key: key.into(),
+            message,
+        };
+        let mut table: toml::Table = toml::from_str(&self.to_toml()).expect("round trip");
+        if !table.contains_key(key) {
+            let mut keys: Vec<&String> = table.keys().collect();
+            keys.sort();
+            return Err(err(format!(
+                "unknown key; the keys are {}",
+                keys.iter()
+                    .map(|k| k.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )));
+        }
+        let parsed = toml::from_str::<toml::Table>(&format!("v = {value}"))
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| toml::Value::String(value.to_string()));
+        table.insert(key.to_string(), parsed);
+        *self = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| err(e.message().to_string()))?;
+        Ok(())
+    }
+
+    /// Checks the values; the error names the key.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |key: &str, message: &str| {
+            Err(ConfigError::Invalid {
+                key: key.into(),
+                message: message.into(),
+            })
+        };
+        self.es().validate().map_err(|e| ConfigError::Invalid {
+            key: match e.field {
+                "population" => "policies".into(),
+                f => f.to_string(),
+            },
+            message: e.message,
+        })?;
+        if self.method == Method::Shes && !self.policies.is_multiple_of(4) {
+            return bad(
+                "policies",
+                "SHES runs groups of four rollouts: must be a multiple of 4",
+            );
+        }
+        if self.episode_steps == 0 {
+            return bad("episode_steps", "must be at least 1");
+        }
+        if self.controller_interval == 0 {
+            return bad("controller_interval", "must be at least 1");
+        }
+        if !(self.controller_distance.is_finite() && self.controller_distance > 0.0) {
+            return bad("controller_distance", "must be > 0");
+        }
+        if self.hidden.contains(&0) {
+            return bad("hidden", "layer sizes must be at least 1");
+        }
+        if self.eval_episodes == 0 && self.eval_every > 0 {
+            return bad("eval_episodes", "must be at least 1 when evaluating");
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_papers() {
+        let c = TrainConfig::default();
+        assert_eq!(
+            (
+                c.policies,
+                c.episodes,
+                c.episode_steps,
+                c.controller_interval
+            ),
+            (256, 5, 500, 25)
+        );
+        assert_eq!(
+            (c.sigma, c.lr, c.l2, c.action_noise),
+            (0.02, 0.01, 0.005, 0.01)
+        );
+        assert_eq!(
+            (c.controller_distance, c.noise_table_size),
+            (5.0, 250_000_000)
+        );
+        assert_eq!(c.validate().ok(), Some(()));
+    }
+
+    #[test]
+    fn set_parses_by_key_and_names_bad_keys() {
+        let mut c = TrainConfig::default();
+        c.set("lr=0.05").unwrap();
+        c.set("hidden = [64, 32]").unwrap();
+        c.set("scene=maze").unwrap();
+        c.set("method=es").unwrap();
+        assert_eq!(
+            (c.lr, c.hidden.clone(), c.scene.as_str(), c.method),
+            (0.05, vec![64, 32], "maze", Method::Es)
+        );
+        let e = c.set("learning_rate=0.1").unwrap_err().to_string();
+        assert!(
+            e.contains("learning_rate") && e.contains("unknown key"),
+            "{e}"
+        );
+        let e = c.set("policies=lots").unwrap_err().to_string();
+        assert!(e.contains("policies"), "{e}");
+        let e = c.set("lr").unwrap_err().to_string();
+        assert!(e.contains("key=value"), "{e}");
+        c.set("policies=30").unwrap();
+        c.method = Method::Shes;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("policies"), "{e}");
+    }
+
+    #[test]
+    fn files_round_trip_and_reject_unknown_keys() {
+        let c = TrainConfig {
+            seed: 7,
+            ..TrainConfig::default()
+        };
+        assert_eq!(TrainConfig::from_file(&c.to_toml(), "x").unwrap(), c);
+        let partial = TrainConfig::from_file("policies = 16\n", "p.toml").unwrap();
+        assert_eq!(partial.policies, 16);
+        let e = TrainConfig::from_file("polices = 16\n", "p.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("p.toml") && e.contains("polices"), "{e}");
+    }
+}

@@ -1,0 +1,383 @@
+//! Training as a product: a run folder, one generation after another, with
+//! progress, metrics, checkpoints, evaluations and a learning curve.
+//!
+//! A run folder holds:
+//! - `config.toml`: the resolved [`TrainConfig`];
+//! - `scene.toml`: the scene file the run uses (resuming reads this copy);
+//! - `metrics.jsonl`: one JSON object per generation ([`MetricsLine`]);
+//! - `checkpoints/gen-NNNNNN.ckpt` every `checkpoint_every` generations and
+//!   at the end, `checkpoints/latest.ckpt` always the newest. A checkpoint's
+//!   bytes depend only on the config, seed and generation (never the clock or
+//!   the thread count), so two identical runs write identical files;
+//! - `learning_curve.svg` at the end (`shes plot RUN` redraws it).
+//!
+//! Ctrl-C stops the generation in flight, writes `latest.ckpt` of the last
+//! completed one and exits with 130; `--resume RUN` continues bit-identically.
+
+pub mod config;
+pub mod learner;
+pub mod plot;
+
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use serde::Serialize;
+
+pub use config::{Method, TrainConfig};
+pub use learner::{EvalReport, GenerationMetrics, Learner, LearnerState, World};
+
+use crate::es::{NoiseTable, checkpoint};
+use crate::robot::RobotModel;
+use crate::scene::Scene;
+
+/// One line of `metrics.jsonl`.
+#[derive(Debug, Serialize)]
+pub struct MetricsLine {
+    #[serde(flatten)]
+    pub generation: GenerationMetrics,
+    /// Seconds this generation took, and env steps per second in it.
+    pub wall_s: f64,
+    pub env_steps_per_s: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub eval_score: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub eval_goal_reach_rate: Option<f64>,
+}
+
+/// How a training session ended.
+#[derive(Debug, PartialEq, Eq)]
+pub enum Outcome {
+    Finished,
+    /// Ctrl-C: the last completed generation is checkpointed.
+    Interrupted,
+}
+
+/// A run: its folder, configuration, what it trains and where it stands.
+pub struct Run {
+    pub dir: PathBuf,
+    pub config: TrainConfig,
+    pub world: World,
+    pub learner: Learner,
+    pub state: LearnerState,
+    pub cancel: Arc<AtomicBool>,
+}
+
+/// The scene file text for `--scene` (a built-in name or a path).
+fn scene_text(name_or_path: &str) -> Result<String> {
+    Ok(match name_or_path {
+        "maze" => crate::scene::MAZE_TOML.to_string(),
+        "gather" => crate::scene::GATHER_TOML.to_string(),
+        path => std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read scene file {path}"))?,
+    })
+}
+
+impl Run {
+    /// A new run in `dir` (created; must not hold a run already).
+    pub fn create(
+        dir: &Path,
+        config: TrainConfig,
+        robot: RobotModel,
+        cancel: Arc<AtomicBool>,
+    ) -> Result<Run> {
+        config.validate()?;
+        if dir.join("config.toml").exists() {
+            bail!(
+                "{} already holds a run: resume it with --resume, or choose another --out",
+                dir.display()
+            );
+        }
+        let text = scene_text(&config.scene)?;
+        let scene = Scene::parse(&text, &config.scene)?;
+        std::fs::create_dir_all(dir.join("checkpoints"))
+            .with_context(|| format!("cannot create {}", dir.display()))?;
+        crate::fsutil::write_atomically(&dir.join("scene.toml"), text.as_bytes())?;
+        crate::fsutil::write_atomically(&dir.join("config.toml"), config.to_toml().as_bytes())?;
+        let world = World::new(&config, scene, robot);
+        let learner = Learner::new(&config, &world, cancel.clone())?;
+        let state = learner.initial_state(&config);
+        Ok(Run {
+            dir: dir.to_path_buf(),
+            config,
+            world,
+            learner,
+            state,
+            cancel,
+        })
+    }
+
+    /// The run in `dir`, at its latest checkpoint (or its start if it has
+    /// none yet).
+    pub fn open(dir: &Path, robot: RobotModel, cancel: Arc<AtomicBool>) -> Result<Run> {
+        let config_path = dir.join("config.toml");
+        let text = std::fs::read_to_string(&config_path)
+            .with_context(|| format!("{} is not a run folder (no config.toml)", dir.display()))?;
+        let config = TrainConfig::from_file(&text, &config_path.display().to_string())?;
+        config.validate()?;
+        let scene_path = dir.join("scene.toml");
+        let scene_text = std::fs::read_to_string(&scene_path)
+            .with_context(|| format!("cannot read {}", scene_path.display()))?;
+        let scene = Scene::parse(&scene_text, &scene_path.display().to_string())?;
+        let world = World::new(&config, scene, robot);
+        let learner = Learner::new(&config, &world, cancel.clone())?;
+        let latest = dir.join("checkpoints/latest.ckpt");
+        let state = if latest.exists() {
+            let (saved_config, states) = checkpoint::load(&latest)?;
+            if saved_config != config.to_toml() {
+                bail!(
+                    "{}: its config differs from {}",
+                    latest.display(),
+                    config_path.display()
+                );
+            }
+            learner
+                .state_from(states)
+                .map_err(|m| anyhow::anyhow!("{}: {m}", latest.display()))?
+        } else {
+            learner.initial_state(&config)
+        };
+        Ok(Run {
+            dir: dir.to_path_buf(),
+            config,
+            world,
+            learner,
+            state,
+            cancel,
+        })
+    }
+
+    fn checkpoint(&self) -> Result<()> {
+        let bytes_config = self.config.to_toml();
+        let states = self.state.es_states();
+        let g = self.state.generation();
+        let dir = self.dir.join("checkpoints");
+        checkpoint::save(
+            &dir.join(format!("gen-{g:06}.ckpt")),
+            &bytes_config,
+            &states,
+        )?;
+        checkpoint::save(&dir.join("latest.ckpt"), &bytes_config, &states)?;
+        Ok(())
+    }
+
+    /// Drops metrics lines past the state's generation (written after the
+    /// last checkpoint by a session that was then killed).
+    fn trim_metrics(&self) -> Result<()> {
+        let path = self.dir.join("metrics.jsonl");
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            return Ok(());
+        };
+        let g = self.state.generation();
+        let kept: Vec<&str> = text
+            .lines()
+            .filter(|l| {
+                serde_json::from_str::<serde_json::Value>(l)
+                    .ok()
+                    .and_then(|v| v["generation"].as_u64())
+                    .is_some_and(|n| n <= g)
+            })
+            .collect();
+        let mut out = kept.join("\n");
+        if !out.is_empty() {
+            out.push('\n');
+        }
+        crate::fsutil::write_atomically(&path, out.as_bytes())?;
+        Ok(())
+    }
+
+    /// Trains until generation `generations` (a total, not a count), or until
+    /// Ctrl-C. `noise` must be the table the config names.
+    pub fn train_until(
+        &mut self,
+        generations: u64,
+        noise: &NoiseTable,
+        quiet: bool,
+    ) -> Result<Outcome> {
+        self.trim_metrics()?;
+        let start_generation = self.state.generation();
+        if start_generation >= generations {
+            if !quiet {
+                eprintln!(
+                    "{}: already at generation {start_generation} (asked for {generations})",
+                    self.dir.display()
+                );
+            }
+            return Ok(Outcome::Finished);
+        }
+        let metrics_path = self.dir.join("metrics.jsonl");
+        let mut metrics = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&metrics_path)
+            .with_context(|| format!("cannot open {}", metrics_path.display()))?;
+        let progress = Progress::new(generations, start_generation, quiet);
+        let mut last_saved = start_generation;
+        let session = Instant::now();
+        while self.state.generation() < generations {
+            let t0 = Instant::now();
+            let Some((next, m)) = self.learner.step(&self.state, noise, &self.cancel) else {
+                break;
+            };
+            self.state = next;
+            let g = self.state.generation();
+            let eval = (self.config.eval_every > 0
+                && (g.is_multiple_of(self.config.eval_every) || g == generations))
+                .then(|| {
+                    self.learner.evaluate(
+                        &self.world,
+                        &self.state,
+                        self.config.eval_episodes,
+                        self.config.seed,
+                    )
+                });
+            let wall_s = t0.elapsed().as_secs_f64();
+            let line = MetricsLine {
+                env_steps_per_s: m.generation_env_steps as f64 / wall_s,
+                wall_s,
+                eval_score: eval.as_ref().map(|e| e.score),
+                eval_goal_reach_rate: eval.as_ref().and_then(|e| e.goal_reach_rate),
+                generation: m,
+            };
+            writeln!(metrics, "{}", serde_json::to_string(&line)?)
+                .and_then(|_| metrics.flush())
+                .context("cannot write metrics.jsonl")?;
+            if g.is_multiple_of(self.config.checkpoint_every.max(1)) || g == generations {
+                self.checkpoint()?;
+                last_saved = g;
+            }
+            progress.generation(&line, session.elapsed().as_secs_f64(), start_generation);
+        }
+        progress.finish();
+        let interrupted = self.state.generation() < generations;
+        if self.state.generation() != last_saved {
+            self.checkpoint()?;
+        }
+        plot::write(&self.dir)
+            .with_context(|| format!("cannot draw the learning curve of {}", self.dir.display()))?;
+        if interrupted {
+            if !quiet {
+                eprintln!(
+                    "interrupted: {} holds generation {}",
+                    self.dir.join("checkpoints/latest.ckpt").display(),
+                    self.state.generation()
+                );
+            }
+            return Ok(Outcome::Interrupted);
+        }
+        Ok(Outcome::Finished)
+    }
+}
+
+/// A progress bar on a terminal, plain lines otherwise, nothing if quiet.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    plain: bool,
+    total: u64,
+}
+
+impl Progress {
+    fn new(total: u64, done: u64, quiet: bool) -> Progress {
+        let tty = std::io::stderr().is_terminal();
+        let bar = (!quiet && tty).then(|| {
+            let bar = indicatif::ProgressBar::new(total);
+            bar.set_position(done);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:30} gen {pos}/{len} | {msg} | ETA {eta}",
+                )
+                .expect("a valid template"),
+            );
+            bar.set_message("starting");
+            bar
+        });
+        Progress {
+            bar,
+            plain: !quiet && !tty,
+            total,
+        }
+    }
+
+    fn generation(&self, line: &MetricsLine, elapsed: f64, start_generation: u64) {
+        let m = &line.generation;
+        let mut msg = format!(
+            "{:.2} M steps, {:.0} steps/s, fitness {:.3} (max {:.3})",
+            m.env_steps as f64 / 1e6,
+            line.env_steps_per_s,
+            m.controller_fitness_mean,
+            m.controller_fitness_max
+        );
+        if let Some(p) = m.primitive_fitness_mean {
+            msg.push_str(&format!(", primitive {p:.1}"));
+        }
+        if let Some(e) = line.eval_score {
+            msg.push_str(&format!(", eval {e:.2}"));
+        }
+        if let Some(bar) = &self.bar {
+            bar.set_position(m.generation);
+            bar.set_message(msg);
+        } else if self.plain {
+            let done = m.generation - start_generation;
+            let eta = elapsed / done as f64 * (self.total - m.generation) as f64;
+            eprintln!(
+                "gen {}/{} | {msg} | ETA {:.0} s",
+                m.generation, self.total, eta
+            );
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish();
+        }
+    }
+}
+
+/// The default run folder: `runs/<scene>-<method>-<UTC time>`.
+pub fn default_run_dir(config: &TrainConfig) -> PathBuf {
+    let scene = Path::new(&config.scene)
+        .file_stem()
+        .map_or("scene".into(), |s| s.to_string_lossy().into_owned());
+    let method = match config.method {
+        Method::Shes => "shes",
+        Method::Es => "es",
+    };
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    let (y, mo, d) = civil_from_days(days as i64);
+    PathBuf::from("runs").join(format!(
+        "{scene}-{method}-{y:04}{mo:02}{d:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    ))
+}
+
+/// Proleptic Gregorian date of a day count since 1970-01-01 (H. Hinnant's
+/// algorithm).
+fn civil_from_days(z: i64) -> (i64, u32, u32) {
+    let z = z + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
+    (yoe + era * 400 + i64::from(m <= 2), m, d)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn civil_dates() {
+        assert_eq!(super::civil_from_days(0), (1970, 1, 1));
+        assert_eq!(super::civil_from_days(20_799), (2026, 12, 12));
+        assert_eq!(super::civil_from_days(11_016), (2000, 2, 29));
+    }
+}
