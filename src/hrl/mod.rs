@@ -358,7 +358,10 @@ mod tests {
         o[5] = 0.8;
         let g = h.goal(&o, 0.0);
         let a = 18f64.to_radians();
-        assert!((g[0] - 4.0 * a.cos()).abs() < 1e-6 && (g[1] - 4.0 * a.sin()).abs() < 1e-6, "{g:?}");
+        assert!(
+            (g[0] - 4.0 * a.cos()).abs() < 1e-6 && (g[1] - 4.0 * a.sin()).abs() < 1e-6,
+            "{g:?}"
+        );
         // Rotating the robot rotates the goal; a small output still gives 1 m.
         o[5] = 0.05;
         let g = h.goal(&o, std::f64::consts::FRAC_PI_2);

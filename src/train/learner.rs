@@ -98,8 +98,7 @@ impl Task for FlatTask {
             });
         }
         let mut env = (self.make_env)();
-        let (ret, steps, _, failed) =
-            flat_episode(&self.policy, env.as_mut(), params, ctx, obs);
+        let (ret, steps, _, failed) = flat_episode(&self.policy, env.as_mut(), params, ctx, obs);
         if failed {
             return Err(EpisodeFailure {
                 steps,

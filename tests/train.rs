@@ -1,0 +1,394 @@
+//! Training end to end: learning on a tiny configuration, identical
+//! checkpoints for 1 and 2 threads, resume (and Ctrl-C) equal to an
+//! unbroken run, evaluation, plots, and config errors.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn shes() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_shes"))
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("shes-train-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A configuration small enough for CI: 8 rollouts of one 50-step episode.
+const TINY: &[&str] = &[
+    "--set",
+    "policies=8",
+    "--set",
+    "episodes=1",
+    "--set",
+    "episode_steps=50",
+    "--set",
+    "noise_table_size=2000000",
+    "--set",
+    "hidden=[16]",
+    "--set",
+    "eval_every=2",
+    "--set",
+    "eval_episodes=2",
+    "--set",
+    "checkpoint_every=1",
+    "--set",
+    "obs_fraction=0.5",
+    "--quiet",
+];
+
+fn train(args: &[&str], out: &Path) -> std::process::Output {
+    shes()
+        .arg("train")
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+fn metrics(run: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(run.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+#[test]
+fn run_folder_holds_config_metrics_checkpoints_and_curve() {
+    let dir = temp_dir("folder");
+    let run = dir.join("run");
+    let out = train(
+        &[&["--generations", "3", "--scene", "maze"], TINY].concat(),
+        &run,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in [
+        "config.toml",
+        "scene.toml",
+        "metrics.jsonl",
+        "learning_curve.svg",
+        "checkpoints/latest.ckpt",
+        "checkpoints/gen-000003.ckpt",
+    ] {
+        assert!(run.join(f).exists(), "{f}");
+    }
+    let m = metrics(&run);
+    assert_eq!(m.len(), 3);
+    for (i, line) in m.iter().enumerate() {
+        assert_eq!(line["generation"], i as u64 + 1);
+        assert_eq!(line["env_steps"], 400 * (i as u64 + 1));
+        for key in [
+            "wall_s",
+            "env_steps_per_s",
+            "controller_fitness_mean",
+            "controller_fitness_max",
+            "primitive_fitness_mean",
+            "primitive_fitness_max",
+            "failed_rollouts",
+            "goal_reach_rate",
+        ] {
+            assert!(!line[key].is_null(), "{key} missing from {line}");
+        }
+    }
+    assert!(
+        m[1]["eval_score"].is_number()
+            && m[2]["eval_score"].is_number()
+            && m[0]["eval_score"].is_null()
+    );
+    let config = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    assert!(config.contains("scene = \"maze\"") && config.contains("policies = 8"));
+
+    // eval --json and plot on the result.
+    let out = shes()
+        .args(["eval", "--json", "--episodes", "2", "--checkpoint"])
+        .arg(run.join("checkpoints/latest.ckpt"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["generation"], 3);
+    assert_eq!(v["scores"].as_array().unwrap().len(), 2);
+    assert!(
+        (0.0..=1.0).contains(&v["score"].as_f64().unwrap()),
+        "a maze success rate"
+    );
+    std::fs::remove_file(run.join("learning_curve.svg")).unwrap();
+    assert!(shes().arg("plot").arg(&run).status().unwrap().success());
+    assert!(
+        std::fs::read_to_string(run.join("learning_curve.svg"))
+            .unwrap()
+            .contains("<polyline")
+    );
+    // render --checkpoint draws the controller's goals.
+    let svg = dir.join("ep.svg");
+    assert!(
+        shes()
+            .args(["render", "--checkpoint"])
+            .arg(run.join("checkpoints/latest.ckpt"))
+            .arg("--out")
+            .arg(&svg)
+            .status()
+            .unwrap()
+            .success()
+    );
+    assert!(
+        std::fs::read_to_string(&svg).unwrap().contains("#e08a1e"),
+        "goals drawn"
+    );
+}
+
+#[test]
+fn threads_do_not_change_checkpoints_and_resume_equals_a_straight_run() {
+    let dir = temp_dir("determinism");
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    assert!(
+        train(
+            &[&["--generations", "4", "--threads", "1"], TINY].concat(),
+            &a
+        )
+        .status
+        .success()
+    );
+    assert!(
+        train(
+            &[&["--generations", "2", "--threads", "2"], TINY].concat(),
+            &b
+        )
+        .status
+        .success()
+    );
+    let out = shes()
+        .args([
+            "train",
+            "--generations",
+            "4",
+            "--threads",
+            "2",
+            "--quiet",
+            "--resume",
+        ])
+        .arg(&b)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in ["checkpoints/gen-000002.ckpt", "checkpoints/latest.ckpt"] {
+        assert!(
+            std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(),
+            "{f} differs"
+        );
+    }
+    assert_eq!(metrics(&b).len(), 4);
+    // Only --generations, --threads and --quiet may change on resume.
+    let out = shes()
+        .args(["train", "--generations", "5", "--set", "lr=0.1", "--resume"])
+        .arg(&b)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--set"));
+    // A run folder is not overwritten.
+    let out = train(&[&["--generations", "1"], TINY].concat(), &a);
+    assert!(
+        !out.status.success()
+            && String::from_utf8_lossy(&out.stderr).contains("already holds a run")
+    );
+}
+
+/// SIGINT mid-run: exit 130, the last completed generation checkpointed,
+/// and resuming it reaches what an unbroken run reaches.
+#[test]
+fn ctrl_c_checkpoints_and_resumes_exactly() {
+    let dir = temp_dir("ctrlc");
+    let (killed, straight) = (dir.join("killed"), dir.join("straight"));
+    let args: Vec<&str> = [
+        &["--generations", "1000", "--set", "checkpoint_every=1000"],
+        TINY,
+    ]
+    .concat();
+    let mut child = shes()
+        .arg("train")
+        .args(&args)
+        .arg("--out")
+        .arg(&killed)
+        .spawn()
+        .unwrap();
+    // Wait for a few generations, then interrupt.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while std::fs::read_to_string(killed.join("metrics.jsonl")).map_or(0, |t| t.lines().count()) < 3
+    {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "training made no progress"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert!(
+        Command::new("kill")
+            .args(["-INT", &child.id().to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130));
+    let done = metrics(&killed).len();
+    assert!(done >= 3 && done < 1000);
+    let target = (done + 2).to_string();
+    let out = shes()
+        .args(["train", "--quiet", "--generations", &target, "--resume"])
+        .arg(&killed)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let args: Vec<&str> = [
+        &[
+            "--generations",
+            target.as_str(),
+            "--set",
+            "checkpoint_every=1000",
+        ],
+        TINY,
+    ]
+    .concat();
+    assert!(train(&args, &straight).status.success());
+    let a = std::fs::read(killed.join("checkpoints/latest.ckpt")).unwrap();
+    let b = std::fs::read(straight.join("checkpoints/latest.ckpt")).unwrap();
+    assert!(a == b, "interrupted + resumed differs from straight");
+}
+
+/// With goals 1 m away in one of four diagonal directions (controller
+/// distance 1/√2), the primitive's fitness rises within 8 generations.
+#[test]
+fn the_primitive_learns_to_reach_goals() {
+    let dir = temp_dir("learn");
+    let run = dir.join("run");
+    let out = train(
+        &[
+            "--scene",
+            "maze",
+            "--generations",
+            "8",
+            "--quiet",
+            "--set",
+            "policies=32",
+            "--set",
+            "episodes=2",
+            "--set",
+            "episode_steps=100",
+            "--set",
+            "noise_table_size=2000000",
+            "--set",
+            "hidden=[32]",
+            "--set",
+            "eval_every=0",
+            "--set",
+            "lr=0.03",
+            "--set",
+            "sigma=0.05",
+            "--set",
+            "controller_distance=0.7071",
+        ],
+        &run,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let p: Vec<f64> = metrics(&run)
+        .iter()
+        .map(|m| m["primitive_fitness_mean"].as_f64().unwrap())
+        .collect();
+    let first = p[..3].iter().sum::<f64>() / 3.0;
+    let last = p[5..].iter().sum::<f64>() / 3.0;
+    println!("primitive fitness by generation: {p:.1?}");
+    assert!(
+        last > first + 10.0,
+        "primitive fitness {first:.1} -> {last:.1}"
+    );
+}
+
+#[test]
+fn the_flat_baseline_trains_too() {
+    let dir = temp_dir("flat");
+    let run = dir.join("run");
+    let out = train(
+        &[
+            &["--generations", "2", "--method", "es", "--scene", "gather"],
+            TINY,
+        ]
+        .concat(),
+        &run,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let m = metrics(&run);
+    assert_eq!(m.len(), 2);
+    assert!(m[0]["primitive_fitness_mean"].is_null());
+    let out = shes()
+        .args(["eval", "--json", "--episodes", "2", "--checkpoint"])
+        .arg(run.join("checkpoints/latest.ckpt"))
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+}
+
+#[test]
+fn bad_configs_name_the_key() {
+    let dir = temp_dir("bad");
+    for (args, needle) in [
+        (vec!["--set", "policy=8"], "policy"),
+        (vec!["--set", "sigma=big"], "sigma"),
+        (vec!["--set", "policies=10"], "policies"),
+        (vec!["--scene", "/no/such.toml"], "/no/such.toml"),
+    ] {
+        let out = shes()
+            .arg("train")
+            .args(&args)
+            .arg("--out")
+            .arg(dir.join("r"))
+            .arg("--quiet")
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(
+            !dir.join("r").join("checkpoints").exists(),
+            "nothing written for {args:?}"
+        );
+    }
+    let file = dir.join("c.toml");
+    std::fs::write(&file, "polices = 8\n").unwrap();
+    let out = shes()
+        .args(["train", "--quiet", "--config"])
+        .arg(&file)
+        .arg("--out")
+        .arg(dir.join("r2"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("polices"));
+}
