@@ -391,14 +391,14 @@ pub struct RolloutBench {
     pub rollout_episode_steps: u64,
 }
 
-/// Times `runs` SHES generations on 1 and on 2 threads: 16 rollouts of one
+/// Times `runs` SHES generations on 1 and on 2 threads: 32 rollouts of one
 /// 200-step Gather episode each, the paper's networks, a 10 M-value table.
 pub fn rollout(model: &RobotModel, runs: usize) -> Result<RolloutBench> {
     use crate::train::{Learner, TrainConfig, World};
     use std::sync::Arc;
     use std::sync::atomic::AtomicBool;
     let config = TrainConfig {
-        policies: 16,
+        policies: 32,
         episodes: 1,
         episode_steps: 200,
         noise_table_size: 10_000_000,
