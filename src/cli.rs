@@ -59,42 +59,7 @@ const DEFAULT_GENERATIONS: u64 = 938;
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Train SHES (or the flat S-ES baseline) into a run folder.
-    Train {
-        /// A built-in scene (maze, gather) or a scene file [default: gather].
-        #[arg(long)]
-        scene: Option<String>,
-        /// shes or es (the flat baseline) [default: shes].
-        #[arg(long, value_enum)]
-        method: Option<Method>,
-        /// direct (an (x, y) goal) or onehot (one output per direction) [default: direct].
-        #[arg(long, value_enum)]
-        controller: Option<ControllerKind>,
-        /// A TOML file of config keys (any subset).
-        #[arg(long)]
-        config: Option<PathBuf>,
-        /// key=value, repeatable (keys as in RUN/config.toml).
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        sets: Vec<String>,
-        /// Generation to train up to (a total; with --resume, the total to reach).
-        #[arg(long, default_value_t = DEFAULT_GENERATIONS)]
-        generations: u64,
-        /// Worker threads [default: all cores].
-        #[arg(long)]
-        threads: Option<usize>,
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Run folder [default: runs/<scene>-<method>-<UTC time>].
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Continue the run in this folder (its saved config).
-        #[arg(long)]
-        resume: Option<PathBuf>,
-        /// No progress output.
-        #[arg(long)]
-        quiet: bool,
-        #[command(flatten)]
-        robot: RobotArgs,
-    },
+    Train(TrainArgs),
     /// Evaluate a checkpoint with the paper's protocol (no action noise).
     Eval {
         #[arg(long)]
@@ -178,6 +143,45 @@ enum Command {
     },
 }
 
+/// `shes train`'s flags.
+#[derive(clap::Args, Debug)]
+struct TrainArgs {
+    /// A built-in scene (maze, gather) or a scene file [default: gather].
+    #[arg(long)]
+    scene: Option<String>,
+    /// shes or es (the flat baseline) [default: shes].
+    #[arg(long, value_enum)]
+    method: Option<Method>,
+    /// direct (an (x, y) goal) or onehot (one output per direction) [default: direct].
+    #[arg(long, value_enum)]
+    controller: Option<ControllerKind>,
+    /// A TOML file of config keys (any subset).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// key=value, repeatable (keys as in RUN/config.toml).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// Generation to train up to (a total; with --resume, the total to reach).
+    #[arg(long, default_value_t = DEFAULT_GENERATIONS)]
+    generations: u64,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    threads: Option<usize>,
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Run folder [default: runs/<scene>-<method>-<UTC time>].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Continue the run in this folder (its saved config).
+    #[arg(long)]
+    resume: Option<PathBuf>,
+    /// No progress output.
+    #[arg(long)]
+    quiet: bool,
+    #[command(flatten)]
+    robot: RobotArgs,
+}
+
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq)]
 enum BenchWhat {
     /// The bare robot's env steps/s (and MuJoCo's, when importable).
@@ -249,21 +253,22 @@ fn open_checkpoint(
     Ok((config, world, learner, state))
 }
 
-#[allow(clippy::too_many_arguments)]
-fn train(
-    scene: Option<String>,
-    method: Option<Method>,
-    controller: Option<ControllerKind>,
-    config_file: Option<PathBuf>,
-    sets: Vec<String>,
-    generations: u64,
-    threads: Option<usize>,
-    seed: Option<u64>,
-    out: Option<PathBuf>,
-    resume: Option<PathBuf>,
-    quiet: bool,
-    robot: RobotModel,
-) -> Result<()> {
+fn train(args: TrainArgs) -> Result<()> {
+    let TrainArgs {
+        scene,
+        method,
+        controller,
+        config: config_file,
+        sets,
+        generations,
+        threads,
+        seed,
+        out,
+        resume,
+        quiet,
+        robot,
+    } = args;
+    let robot = robot.load()?;
     let cancel = Arc::new(AtomicBool::new(false));
     {
         let cancel = cancel.clone();
@@ -365,33 +370,7 @@ fn train(
 pub fn run() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
-        Command::Train {
-            scene,
-            method,
-            controller,
-            config,
-            sets,
-            generations,
-            threads,
-            seed,
-            out,
-            resume,
-            quiet,
-            robot,
-        } => train(
-            scene,
-            method,
-            controller,
-            config,
-            sets,
-            generations,
-            threads,
-            seed,
-            out,
-            resume,
-            quiet,
-            robot.load()?,
-        )?,
+        Command::Train(args) => train(args)?,
         Command::Eval {
             checkpoint,
             episodes,

@@ -373,21 +373,9 @@ impl World {
         let skin = model.contact.margin as f32;
         let friction = model.contact.friction as f32;
 
-        let floor = ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(Vector::Z))
-            .friction(friction)
-            .contact_skin(skin)
-            .collision_groups(InteractionGroups::new(
-                SCENE_GROUP,
-                ROBOT_GROUP,
-                InteractionTestMode::And,
-            ))
-            .build();
-        physics.colliders.insert(floor);
-        for wall in walls {
-            let [hx, hy, hz] = wall.half_extents.map(|h| h as f32);
-            let [x, y, z] = wall.center.map(|c| c as f32);
-            let collider = ColliderBuilder::cuboid(hx, hy, hz)
-                .translation(Vector::new(x, y, z))
+        // The scene: a floor plane and fixed boxes, touching only the robot.
+        let scene_collider = |builder: ColliderBuilder| {
+            builder
                 .friction(friction)
                 .contact_skin(skin)
                 .collision_groups(InteractionGroups::new(
@@ -395,8 +383,19 @@ impl World {
                     ROBOT_GROUP,
                     InteractionTestMode::And,
                 ))
-                .build();
-            physics.colliders.insert(collider);
+                .build()
+        };
+        physics
+            .colliders
+            .insert(scene_collider(ColliderBuilder::halfspace(
+                nalgebra::Unit::new_unchecked(Vector::Z),
+            )));
+        for wall in walls {
+            let [hx, hy, hz] = wall.half_extents.map(|h| h as f32);
+            let [x, y, z] = wall.center.map(|c| c as f32);
+            physics.colliders.insert(scene_collider(
+                ColliderBuilder::cuboid(hx, hy, hz).translation(Vector::new(x, y, z)),
+            ));
         }
 
         // Link poses at the start configuration (hinges at 0); a hinge's
