@@ -392,3 +392,26 @@ fn bad_configs_name_the_key() {
         .unwrap();
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("polices"));
 }
+
+#[test]
+fn the_onehot_controller_and_vector_encoding_train() {
+    let dir = temp_dir("onehot");
+    for (name, extra) in [
+        ("onehot", vec!["--controller", "onehot"]),
+        ("vector", vec!["--set", "goal_encoding=vector"]),
+    ] {
+        let run = dir.join(name);
+        let out = train(
+            &[&["--generations", "1"], extra.as_slice(), TINY].concat(),
+            &run,
+        );
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert_eq!(metrics(&run).len(), 1);
+    }
+    let config = std::fs::read_to_string(dir.join("onehot/config.toml")).unwrap();
+    assert!(config.contains("controller = \"onehot\""));
+}
