@@ -394,7 +394,7 @@ pub struct RolloutBench {
 /// Times `runs` SHES generations on 1 and on 2 threads: 32 rollouts of one
 /// 200-step Gather episode each, the paper's networks, a 10 M-value table.
 pub fn rollout(model: &RobotModel, runs: usize) -> Result<RolloutBench> {
-    use crate::train::{Learner, TrainConfig, World};
+    use crate::train::{Learner, Scenario, TrainConfig};
     use std::sync::Arc;
     use std::sync::atomic::AtomicBool;
     let config = TrainConfig {
@@ -405,7 +405,7 @@ pub fn rollout(model: &RobotModel, runs: usize) -> Result<RolloutBench> {
         ..TrainConfig::default()
     };
     let scene = crate::scene::Scene::load("gather")?;
-    let world = World::new(&config, scene, model.clone());
+    let world = Scenario::new(&config, scene, model.clone());
     let cancel = Arc::new(AtomicBool::new(false));
     let learner = Learner::new(&config, &world, cancel.clone())?;
     let noise = crate::es::NoiseTable::new(config.noise_table_size, config.noise_seed);

@@ -14,7 +14,7 @@ use crate::hrl::ControllerKind;
 use crate::physics::{Base, PhysicsConfig};
 use crate::robot::RobotModel;
 use crate::scene::Scene;
-use crate::train::{Learner, LearnerState, Method, Outcome, Run, TrainConfig, World};
+use crate::train::{Learner, LearnerState, Method, Outcome, Run, Scenario, TrainConfig};
 use crate::{bench, render, trace};
 
 /// The error a Ctrl-C'd training run returns: `main` exits with 130.
@@ -233,7 +233,7 @@ fn read_controls(path: &Path, model: &RobotModel) -> Result<Vec<Vec<f64>>> {
 fn open_checkpoint(
     path: &Path,
     robot: RobotModel,
-) -> Result<(TrainConfig, World, Learner, LearnerState)> {
+) -> Result<(TrainConfig, Scenario, Learner, LearnerState)> {
     let (config_text, states) = checkpoint::load(path)?;
     let config = TrainConfig::from_file(&config_text, &format!("{} (its config)", path.display()))?;
     config.validate()?;
@@ -245,7 +245,7 @@ fn open_checkpoint(
         Some(p) => Scene::parse(&std::fs::read_to_string(&p)?, &p.display().to_string())?,
         None => Scene::load(&config.scene)?,
     };
-    let world = World::new(&config, scene, robot);
+    let world = Scenario::new(&config, scene, robot);
     let learner = Learner::new(&config, &world, Arc::new(AtomicBool::new(false)))?;
     let state = learner
         .state_from(states)

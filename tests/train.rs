@@ -248,7 +248,7 @@ fn ctrl_c_checkpoints_and_resumes_exactly() {
     let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(130));
     let done = metrics(&killed).len();
-    assert!(done >= 3 && done < 1000);
+    assert!((3..1000).contains(&done));
     let target = (done + 2).to_string();
     let out = shes()
         .args(["train", "--quiet", "--generations", &target, "--resume"])

@@ -223,7 +223,7 @@ pub enum Event {
         torso: [f64; 2],
         target: [f64; 2],
     },
-    /// The torso after a step.
+    /// The torso at reset and after every step.
     Moved { torso: [f64; 2] },
 }
 
@@ -248,10 +248,15 @@ pub fn run_episode(
     let mut target = [0.0; 2];
     let mut d_c = 1.0;
     let mut reached = false;
-    let mut obs_len = env.obs_size();
+    let obs_len = env.obs_size();
     let obs = env.reset(seed);
     scratch.prim_raw[GOAL_INPUTS..].copy_from_slice(obs);
     let (mut torso3, mut yaw) = env.torso_pose();
+    if let Some(w) = watcher.as_mut() {
+        w(Event::Moved {
+            torso: [torso3[0], torso3[1]],
+        });
+    }
     loop {
         let torso = [torso3[0], torso3[1]];
         let env_obs = &scratch.prim_raw[GOAL_INPUTS..GOAL_INPUTS + obs_len];
@@ -327,7 +332,6 @@ pub fn run_episode(
         if step.terminated || step.truncated {
             break;
         }
-        obs_len = step.obs.len();
         scratch.prim_raw[GOAL_INPUTS..GOAL_INPUTS + obs_len].copy_from_slice(step.obs);
     }
     out

@@ -24,15 +24,15 @@ pub type EnvFactory = Box<dyn Fn() -> Box<dyn Env> + Send + Sync>;
 
 /// The scene, robot and physics a run's envs are made of.
 #[derive(Clone)]
-pub struct World {
+pub struct Scenario {
     pub scene: Scene,
     pub robot: RobotModel,
     pub physics: PhysicsConfig,
 }
 
-impl World {
+impl Scenario {
     /// The scene with the config's episode length.
-    pub fn new(config: &TrainConfig, scene: Scene, robot: RobotModel) -> World {
+    pub fn new(config: &TrainConfig, scene: Scene, robot: RobotModel) -> Scenario {
         let scene = match scene {
             Scene::Maze(mut m) => {
                 m.episode_steps = config.episode_steps;
@@ -43,7 +43,7 @@ impl World {
                 Scene::Gather(g)
             }
         };
-        World {
+        Scenario {
             scene,
             robot,
             physics: PhysicsConfig::default(),
@@ -120,7 +120,8 @@ fn flat_episode(
     flat_episode_inner(policy, env, params, ctx, obs, &mut |_| {})
 }
 
-/// As [`flat_episode`], telling `moved` the torso after every step.
+/// As [`flat_episode`], telling `moved` the torso at reset and after every
+/// step.
 fn flat_episode_watched(
     policy: &Mlp,
     env: &mut dyn Env,
@@ -146,6 +147,8 @@ fn flat_episode_inner(
     let mut scratch = policy.scratch();
     let mut input = vec![0.0f32; policy.inputs()];
     let mut raw = env.reset(ctx.seed).to_vec();
+    let (start, _) = env.torso_pose();
+    moved([start[0], start[1]]);
     let mut torques = vec![0.0f32; policy.outputs()];
     let mut action = vec![0.0f64; policy.outputs()];
     let (mut ret, mut steps) = (0.0, 0);
@@ -265,11 +268,6 @@ impl Learner {
                     primitive_norm: &pn,
                 };
                 let mut scratch = Scratch::new(&shes.hierarchy);
-                let (start, _) = {
-                    env.reset(seed);
-                    env.torso_pose()
-                };
-                record.path.push([start[0], start[1]]);
                 let mut watcher = |e: Event| match e {
                     Event::Goal { torso, target, .. } => record.goals.push((torso, target)),
                     Event::Moved { torso } => record.path.push(torso),
@@ -312,7 +310,7 @@ impl Learner {
 
     pub fn new(
         config: &TrainConfig,
-        world: &World,
+        world: &Scenario,
         cancel: Arc<AtomicBool>,
     ) -> Result<Learner, crate::es::strategy::ConfigError> {
         let probe = world.env(Mode::Training);
@@ -460,7 +458,7 @@ impl Learner {
     /// seeds apart from every training seed.
     pub fn evaluate(
         &self,
-        world: &World,
+        world: &Scenario,
         state: &LearnerState,
         episodes: usize,
         seed: u64,

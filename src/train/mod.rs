@@ -28,7 +28,7 @@ use anyhow::{Context, Result, bail};
 use serde::Serialize;
 
 pub use config::{Method, TrainConfig};
-pub use learner::{EvalReport, GenerationMetrics, Learner, LearnerState, World};
+pub use learner::{EvalReport, GenerationMetrics, Learner, LearnerState, Scenario};
 
 use crate::es::{NoiseTable, checkpoint};
 use crate::robot::RobotModel;
@@ -60,7 +60,7 @@ pub enum Outcome {
 pub struct Run {
     pub dir: PathBuf,
     pub config: TrainConfig,
-    pub world: World,
+    pub world: Scenario,
     pub learner: Learner,
     pub state: LearnerState,
     pub cancel: Arc<AtomicBool>,
@@ -97,7 +97,7 @@ impl Run {
             .with_context(|| format!("cannot create {}", dir.display()))?;
         crate::fsutil::write_atomically(&dir.join("scene.toml"), text.as_bytes())?;
         crate::fsutil::write_atomically(&dir.join("config.toml"), config.to_toml().as_bytes())?;
-        let world = World::new(&config, scene, robot);
+        let world = Scenario::new(&config, scene, robot);
         let learner = Learner::new(&config, &world, cancel.clone())?;
         let state = learner.initial_state(&config);
         Ok(Run {
@@ -122,7 +122,7 @@ impl Run {
         let scene_text = std::fs::read_to_string(&scene_path)
             .with_context(|| format!("cannot read {}", scene_path.display()))?;
         let scene = Scene::parse(&scene_text, &scene_path.display().to_string())?;
-        let world = World::new(&config, scene, robot);
+        let world = Scenario::new(&config, scene, robot);
         let learner = Learner::new(&config, &world, cancel.clone())?;
         let latest = dir.join("checkpoints/latest.ckpt");
         let state = if latest.exists() {
