@@ -3,7 +3,7 @@
 //! tanh(x) ≈ x·P(x²)/Q(x²) with P and Q of degree 4 in x², fitted here (a
 //! Loeb-iterated least-squares fit of the relative error on [0, 9]); |x| is
 //! clamped to 9, where tanh rounds to 1 in f32. Maximum absolute error
-//! 3.7e-7 (a few ulp near ±1), measured over 400,000 points in
+//! 3.66e-7 (a few ulp near ±1), measured over 400,001 points in
 //! `tests::accuracy`. Only +, ×, ÷: the same bits on every machine, and
 //! LLVM vectorises it in a loop.
 
@@ -52,6 +52,7 @@ mod tests {
             let err = (f64::from(tanh(x as f32)) - (x as f32 as f64).tanh()).abs();
             worst = worst.max(err);
         }
+        println!("tanh: max absolute error {worst:.2e} over 400,001 points in [-12, 12]");
         assert!(worst < 4e-7, "max error {worst}");
     }
 
