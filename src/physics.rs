@@ -79,6 +79,12 @@ pub struct PhysicsConfig {
     /// measured: it brings the settling test (`tests/validation.rs`) within
     /// 0.003 m of MuJoCo at both 1 s and 2 s.
     pub friction_creep: f64,
+    /// Take the Coriolis, centrifugal and gyroscopic forces explicitly, at
+    /// each physics step's start velocities, as MuJoCo's Euler integrator
+    /// does (damping and armature stay implicit). `false` gives Rapier's
+    /// own semi-implicit linearisation, which builds and factorizes a second
+    /// mass matrix every step (see the patched `Multibody::set_explicit_coriolis`).
+    pub explicit_coriolis: bool,
     /// A speed (m/s) above which any generalised velocity counts as a physics
     /// blow-up.
     pub divergence_speed: f64,
@@ -94,6 +100,7 @@ impl Default for PhysicsConfig {
             contact_frequency: 10.0,
             contact_damping_ratio: 1.0,
             friction_creep: 0.03,
+            explicit_coriolis: true,
             divergence_speed: 1.0e3,
         }
     }
@@ -358,6 +365,9 @@ impl World {
         let mut physics = PhysicsWorld {
             gravity: Vector::new(0.0, 0.0, config.gravity as f32),
             integration_parameters: integration_parameters(config),
+            // A dozen colliders: re-optimising their tree every step costs
+            // more than the queries it would speed up.
+            broad_phase: BroadPhaseBvh::with_optimization_strategy(BvhOptimizationStrategy::None),
             ..PhysicsWorld::default()
         };
         let creep = FrictionCreep {
@@ -475,6 +485,7 @@ impl World {
             .get_multibody_mut(multibody)
             .expect("just built");
         mb.forward_kinematics(&physics.bodies, true);
+        mb.set_explicit_coriolis(config.explicit_coriolis);
         // Rapier gives a free root 0.1 angular damping by default; MuJoCo's
         // free joint has the model's (0 for the Ant).
         let root_dofs = if base == Base::Free { 6 } else { 0 };
