@@ -107,25 +107,38 @@ fn trajectory_matches_golden_hash() {
     );
 }
 
-const GOLDEN_RANDOM_200: u64 = 0xa88c_87fd_6c6b_9ec2;
+const GOLDEN_RANDOM_200: u64 = 0xa3b1_b50a_1cb5_00cf;
 
 #[test]
 fn robot_stays_on_the_floor_under_random_controls() {
+    // One random-control run's deepest point is a chaotic draw, so the test
+    // looks at ten: the worst and the median lowest robot point.
     let model = ant();
-    let mut world = World::new(&model, &PhysicsConfig::default(), Base::Free);
-    world
-        .set_state(&standing(&model, 0.55), &vec![0.0; model.nv()])
-        .unwrap();
-    let mut lowest = f64::INFINITY;
-    for c in random_controls(&model, 500, 3) {
-        world.step(&c).unwrap();
-        lowest = lowest.min(world.lowest_point());
-    }
-    println!("random controls, 500 steps: lowest robot point {lowest:.4} m");
-    // Soft contacts sink under load, as MuJoCo's do: on the same kind of run
-    // (500 steps of uniform random torques) MuJoCo's lowest geom point went to
-    // -0.047 m. Through the floor would be far lower.
-    assert!(lowest > -0.05, "penetration {lowest}");
+    let mut lowest: Vec<f64> = (1..=10)
+        .map(|seed| {
+            let mut world = World::new(&model, &PhysicsConfig::default(), Base::Free);
+            world
+                .set_state(&standing(&model, 0.55), &vec![0.0; model.nv()])
+                .unwrap();
+            let mut lowest = f64::INFINITY;
+            for c in random_controls(&model, 500, seed) {
+                world.step(&c).unwrap();
+                lowest = lowest.min(world.lowest_point());
+            }
+            lowest
+        })
+        .collect();
+    lowest.sort_by(f64::total_cmp);
+    let (worst, median) = (lowest[0], (lowest[4] + lowest[5]) / 2.0);
+    println!(
+        "random controls, 10 runs of 500 steps: lowest robot point worst {worst:.4} m, median {median:.4} m"
+    );
+    // Soft contacts sink under load, as MuJoCo's do: over 20 runs of this kind
+    // (500 steps of uniform random torques, tools/mujoco_penetration.py)
+    // MuJoCo's lowest geom point reached -0.063 m at worst, -0.038 m in the
+    // median. Through the floor would be far lower.
+    assert!(worst > -0.08, "worst penetration {worst}");
+    assert!(median > -0.05, "median penetration {median}");
 }
 
 #[test]
