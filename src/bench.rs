@@ -22,6 +22,7 @@ pub struct PhysicsBench {
     pub runs_env_steps_per_s: Vec<f64>,
     pub env_steps_per_run: usize,
     pub solver_iterations: usize,
+    pub explicit_coriolis: bool,
     /// MuJoCo's figure for the same model (tools/mujoco_bench.py), when
     /// `import mujoco` works.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -100,6 +101,7 @@ pub fn physics(
         runs_env_steps_per_s,
         env_steps_per_run: steps,
         solver_iterations: config.solver_iterations,
+        explicit_coriolis: config.explicit_coriolis,
         mujoco_env_steps_per_s: mujoco,
         ratio_to_mujoco: mujoco.map(|m| ours / m),
     })

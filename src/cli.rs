@@ -138,6 +138,10 @@ enum Command {
         /// Rapier solver iterations (default: the validated setting).
         #[arg(long)]
         solver_iterations: Option<usize>,
+        /// Rapier's semi-implicit Coriolis forces instead of the default
+        /// explicit ones (MuJoCo Euler's), for comparison.
+        #[arg(long)]
+        semi_implicit_coriolis: bool,
         #[command(flatten)]
         robot: RobotArgs,
     },
@@ -495,6 +499,7 @@ pub fn run() -> Result<()> {
             runs,
             steps,
             solver_iterations,
+            semi_implicit_coriolis,
             robot,
         } => {
             let runs = runs.max(1);
@@ -507,11 +512,17 @@ pub fn run() -> Result<()> {
                     anyhow::ensure!(n >= 1, "--solver-iterations must be at least 1");
                     config.solver_iterations = n;
                 }
+                config.explicit_coriolis = !semi_implicit_coriolis;
                 let b = bench::physics(&model, &config, runs, steps.max(1))?;
                 if !json {
                     println!(
-                        "physics (bare robot, random controls, 1 thread, {} solver iteration(s))",
-                        b.solver_iterations
+                        "physics (bare robot, random controls, 1 thread, {} solver iteration(s), {} Coriolis)",
+                        b.solver_iterations,
+                        if b.explicit_coriolis {
+                            "explicit"
+                        } else {
+                            "semi-implicit"
+                        }
                     );
                     println!(
                         "  ours    {:>10.0} env steps/s  (median of {} runs of {} steps)",

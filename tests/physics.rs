@@ -107,7 +107,7 @@ fn trajectory_matches_golden_hash() {
     );
 }
 
-const GOLDEN_RANDOM_200: u64 = 0xa3b1_b50a_1cb5_00cf;
+const GOLDEN_RANDOM_200: u64 = 0xce8d_40e8_3ed3_ba73;
 
 #[test]
 fn robot_stays_on_the_floor_under_random_controls() {

@@ -42,18 +42,21 @@ fn start_qpos(model: &RobotModel, base: Base) -> Vec<f64> {
 
 /// Our trace of `case` and MuJoCo's (`integrator`), row by row.
 fn traces(case: &str, base: Base, integrator: &str) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    traces_with(&PhysicsConfig::default(), case, base, integrator)
+}
+
+fn traces_with(
+    config: &PhysicsConfig,
+    case: &str,
+    base: Base,
+    integrator: &str,
+) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
     let model = RobotModel::ant().expect("built-in ant");
     let text = std::fs::read_to_string(data(&format!("{case}.controls.csv"))).expect("controls");
     let controls =
         trace::parse_controls(&text, case, model.actuators.len()).expect("controls parse");
-    let ours = trace::run(
-        &model,
-        &PhysicsConfig::default(),
-        base,
-        &start_qpos(&model, base),
-        &controls,
-    )
-    .expect("trace runs");
+    let ours =
+        trace::run(&model, config, base, &start_qpos(&model, base), &controls).expect("trace runs");
     let theirs =
         trace::read_csv(&data(&format!("{case}.mujoco_{integrator}.csv"))).expect("reference");
     assert_eq!(ours.len(), theirs.len(), "{case}: row counts");
@@ -71,19 +74,24 @@ fn upright(row: &[f64]) -> f64 {
     1.0 - 2.0 * (x * x + y * y)
 }
 
+/// Joint-angle RMS between two fixed-base traces.
+fn joint_rms(ours: &[Vec<f64>], theirs: &[Vec<f64>]) -> f64 {
+    let mut sum = 0.0;
+    let mut n = 0;
+    for (a, b) in ours.iter().zip(theirs) {
+        for j in 7..15 {
+            sum += (a[qpos(j)] - b[qpos(j)]).powi(2);
+            n += 1;
+        }
+    }
+    (sum / n as f64).sqrt()
+}
+
 #[test]
 fn fixed_base_joint_angles_follow_mujoco() {
     for integrator in ["rk4", "euler"] {
         let (ours, theirs) = traces("fixed_sine", Base::Fixed, integrator);
-        let mut sum = 0.0;
-        let mut n = 0;
-        for (a, b) in ours.iter().zip(&theirs) {
-            for j in 7..15 {
-                sum += (a[qpos(j)] - b[qpos(j)]).powi(2);
-                n += 1;
-            }
-        }
-        let rms = (sum / n as f64).sqrt();
+        let rms = joint_rms(&ours, &theirs);
         println!(
             "fixed-base sine vs MuJoCo {integrator}: joint-angle RMS over 2 s = {rms:.2e} rad"
         );
@@ -93,6 +101,32 @@ fn fixed_base_joint_angles_follow_mujoco() {
             assert_eq!(&row[qpos(0)..qpos(7)], &ours[0][qpos(0)..qpos(7)]);
         }
     }
+}
+
+/// Pins why the fixed-base test follows MuJoCo's Euler integrator almost
+/// exactly: the Coriolis and gyroscopic forces are taken explicitly, as that
+/// integrator takes them. Rapier's semi-implicit scheme (still available) is
+/// as valid a discretisation, but lands 70 times further away.
+#[test]
+fn explicit_coriolis_is_mujoco_eulers_scheme() {
+    let rms = |explicit_coriolis| {
+        let config = PhysicsConfig {
+            explicit_coriolis,
+            ..PhysicsConfig::default()
+        };
+        let (ours, theirs) = traces_with(&config, "fixed_sine", Base::Fixed, "euler");
+        joint_rms(&ours, &theirs)
+    };
+    let (explicit, semi_implicit) = (rms(true), rms(false));
+    println!(
+        "fixed-base sine vs MuJoCo euler: explicit Coriolis {explicit:.2e} rad, semi-implicit {semi_implicit:.2e} rad"
+    );
+    assert!(explicit < 1e-6, "explicit Coriolis: RMS {explicit}");
+    assert!(
+        semi_implicit < 0.02,
+        "semi-implicit Coriolis: RMS {semi_implicit}"
+    );
+    assert!(semi_implicit > 10.0 * explicit);
 }
 
 /// The aim. Met only with the friction-creep emulation
