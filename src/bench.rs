@@ -23,11 +23,16 @@ pub struct PhysicsBench {
     pub env_steps_per_run: usize,
     pub solver_iterations: usize,
     pub explicit_coriolis: bool,
-    /// MuJoCo's figure for the same model (tools/mujoco_bench.py), when
+    /// MuJoCo's median for the same model (tools/mujoco_bench.py), when
     /// `import mujoco` works.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mujoco_env_steps_per_s: Option<f64>,
-    /// ours / MuJoCo's.
+    /// MuJoCo's run right after each of ours, in run order.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub mujoco_runs_env_steps_per_s: Vec<f64>,
+    /// ours / MuJoCo's: the median over the runs of each run's ratio to the
+    /// MuJoCo run taken right after it, so that the load of a shared machine,
+    /// which drifts over seconds, weighs on both sides alike.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ratio_to_mujoco: Option<f64>,
 }
@@ -86,33 +91,45 @@ pub fn physics(
 ) -> Result<PhysicsBench> {
     let controls = random_controls(model, steps, 1);
     time_physics(model, config, &controls[..steps.min(200)]); // warm up
-    let runs_env_steps_per_s: Vec<f64> = (0..runs)
-        .map(|_| time_physics(model, config, &controls))
+    // SHES_NO_MUJOCO skips the comparison (tests need no Python); a short
+    // first call finds out whether MuJoCo is there at all.
+    let with_mujoco =
+        std::env::var_os("SHES_NO_MUJOCO").is_none() && mujoco_bench(200).is_ok();
+    let mut runs_env_steps_per_s = Vec::with_capacity(runs);
+    let mut mujoco_runs = Vec::with_capacity(runs);
+    for _ in 0..runs {
+        // Warm up again: a run right after the MuJoCo process starts cold
+        // (measured: up to 30% slower); tools/mujoco_bench.py warms up too.
+        time_physics(model, config, &controls[..steps.min(500)]);
+        runs_env_steps_per_s.push(time_physics(model, config, &controls));
+        if with_mujoco && let Ok(m) = mujoco_bench(steps) {
+            mujoco_runs.push(m);
+        }
+    }
+    let paired = mujoco_runs.len() == runs;
+    let ratios: Vec<f64> = runs_env_steps_per_s
+        .iter()
+        .zip(&mujoco_runs)
+        .map(|(ours, theirs)| ours / theirs)
         .collect();
-    let ours = median(&runs_env_steps_per_s);
-    // SHES_NO_MUJOCO skips the comparison (tests need no Python).
-    let mujoco = if std::env::var_os("SHES_NO_MUJOCO").is_some() {
-        None
-    } else {
-        mujoco_bench(steps).ok()
-    };
     Ok(PhysicsBench {
-        physics_env_steps_per_s: ours,
+        physics_env_steps_per_s: median(&runs_env_steps_per_s),
         runs_env_steps_per_s,
         env_steps_per_run: steps,
         solver_iterations: config.solver_iterations,
         explicit_coriolis: config.explicit_coriolis,
-        mujoco_env_steps_per_s: mujoco,
-        ratio_to_mujoco: mujoco.map(|m| ours / m),
+        mujoco_env_steps_per_s: paired.then(|| median(&mujoco_runs)),
+        mujoco_runs_env_steps_per_s: if paired { mujoco_runs } else { Vec::new() },
+        ratio_to_mujoco: paired.then(|| median(&ratios)),
     })
 }
 
-/// MuJoCo's env steps/s on the same robot files, if Python and MuJoCo are
-/// there (`tools/mujoco_bench.py`).
+/// MuJoCo's env steps/s for one run of `steps` on the same robot files, if
+/// Python and MuJoCo are there (`tools/mujoco_bench.py`).
 fn mujoco_bench(steps: usize) -> Result<f64> {
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tools/mujoco_bench.py");
     let out = std::process::Command::new("python3")
-        .args([script, "--steps", &steps.to_string(), "--json"])
+        .args([script, "--steps", &steps.to_string(), "--runs", "1", "--json"])
         .output()
         .context("python3 not found")?;
     anyhow::ensure!(

@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """MuJoCo's env steps/s on the robot files shes uses (Euler, dt 0.02, frame
-skip 5), random controls from a fixed seed, one thread, median of --runs.
+skip 5), random controls from a fixed seed, one thread, median of --runs,
+after a warm-up of up to 500 steps (as `shes bench physics` does).
 
     python3 tools/mujoco_bench.py [--steps 5000] [--runs 5] [--json]
 """
@@ -26,6 +27,10 @@ def main():
     rng = np.random.default_rng(1)
     lo, hi = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
     controls = rng.uniform(lo, hi, size=(a.steps, model.nu))
+    # Warm up as `shes bench physics` does before each of its runs.
+    data = mujoco.MjData(model)
+    for k in range(min(a.steps, 500)):
+        env_step(model, data, controls[k])
     rates = []
     for _ in range(a.runs):
         data = mujoco.MjData(model)
