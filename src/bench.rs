@@ -93,8 +93,7 @@ pub fn physics(
     time_physics(model, config, &controls[..steps.min(200)]); // warm up
     // SHES_NO_MUJOCO skips the comparison (tests need no Python); a short
     // first call finds out whether MuJoCo is there at all.
-    let with_mujoco =
-        std::env::var_os("SHES_NO_MUJOCO").is_none() && mujoco_bench(200).is_ok();
+    let with_mujoco = std::env::var_os("SHES_NO_MUJOCO").is_none() && mujoco_bench(200).is_ok();
     let mut runs_env_steps_per_s = Vec::with_capacity(runs);
     let mut mujoco_runs = Vec::with_capacity(runs);
     for _ in 0..runs {
@@ -129,7 +128,14 @@ pub fn physics(
 fn mujoco_bench(steps: usize) -> Result<f64> {
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tools/mujoco_bench.py");
     let out = std::process::Command::new("python3")
-        .args([script, "--steps", &steps.to_string(), "--runs", "1", "--json"])
+        .args([
+            script,
+            "--steps",
+            &steps.to_string(),
+            "--runs",
+            "1",
+            "--json",
+        ])
         .output()
         .context("python3 not found")?;
     anyhow::ensure!(

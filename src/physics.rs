@@ -38,6 +38,11 @@
 //!   bodies (those lag one physics step).
 //! - No sleeping, no CCD: the robot is always moving and slow next to its size.
 //! - The robot never collides with itself, only with the scene.
+//! - Coriolis, centrifugal and gyroscopic forces are taken explicitly, as
+//!   MuJoCo's Euler integrator takes them ([`PhysicsConfig::explicit_coriolis`],
+//!   an option of the patched Rapier in `vendor/rapier3d`): the fixed-base
+//!   validation then follows MuJoCo Euler to 1.6e-7 rad, and each physics step
+//!   builds and factorizes one mass matrix instead of two.
 //!
 //! Determinism: the same model, config and inputs give bit-identical states
 //! in any process; Rapier's `enhanced-determinism` feature makes its maths
