@@ -410,6 +410,12 @@ pub fn run() -> Result<()> {
                     report.score
                 );
                 println!("  per episode: {:?}", report.scores);
+                if matches!(world.scene, Scene::Gather(_)) {
+                    println!(
+                        "  score as the authors report it (best running total): {:.3}, per episode {:?}",
+                        report.score_best, report.scores_best
+                    );
+                }
                 if let Some(r) = report.goal_reach_rate {
                     println!("  primitive goal-reach rate: {:.3}", r);
                 }

@@ -239,3 +239,52 @@ fn episodes_are_deterministic() {
         assert_eq!(run(scene), run(scene), "{scene}");
     }
 }
+
+/// `info.best_total`, the authors' Gather score, is the best running total
+/// of apples − bombs: it follows the rewards' running sum up and ignores a
+/// bomb after the peak.
+#[test]
+fn gather_best_total_is_the_best_running_total() {
+    let scene = gather_scene(
+        &GATHER_TOML
+            .replace("apples = 8", "apples = 20")
+            .replace("bombs = 8", "bombs = 20")
+            .replace("spawn_half_size = 10.0", "spawn_half_size = 3.0")
+            .replace("min_start_distance = 2.0", "min_start_distance = 0.0")
+            .replace("catch_radius = 1.0", "catch_radius = 0.5"),
+    );
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/trot.controls.csv"
+    ))
+    .unwrap();
+    let controls = shes::trace::parse_controls(&text, "trot", 8).unwrap();
+    let mut env = AntGather::new(scene, ant(), PhysicsConfig::default());
+    let mut fell_after_peak = 0;
+    for seed in 0..12 {
+        env.reset(seed);
+        let (mut total, mut best) = (0.0f64, 0.0f64);
+        let mut last = None;
+        for c in &controls {
+            let s = env.step(c);
+            total += s.reward; // dying_penalty is 0: rewards are eats only
+            best = best.max(total);
+            assert_eq!(s.info.best_total as f64, best, "seed {seed}");
+            assert_eq!(
+                f64::from(s.info.apples) - f64::from(s.info.bombs),
+                total,
+                "seed {seed}"
+            );
+            last = Some(s.info);
+            if s.terminated {
+                break;
+            }
+        }
+        let last = last.unwrap();
+        if (last.best_total as f64) > f64::from(last.apples) - f64::from(last.bombs) {
+            fell_after_peak += 1;
+        }
+    }
+    // Not vacuous: some episodes ate a bomb after their best total.
+    assert!(fell_after_peak > 0);
+}

@@ -34,7 +34,8 @@
 //! **Termination**: the state is not finite, the physics blows up
 //! (`info.failed`), or the torso height leaves [0.2, 1.0]. Episodes are
 //! truncated at 500 steps by [`super::TimeLimit`]. The evaluation score is
-//! apples − bombs (`info.apples`, `info.bombs`).
+//! apples − bombs at the end (`info.apples`, `info.bombs`); the authors'
+//! score, `info.best_total`, is the best running total over the episode.
 
 use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 use rapier3d::parry::query::{Ray, RayCast};
@@ -66,6 +67,8 @@ pub struct AntGather {
     t: u64,
     apples: u32,
     bombs: u32,
+    /// The best running total of apples − bombs this episode.
+    best_total: i64,
     obs: Vec<f32>,
 }
 
@@ -93,6 +96,7 @@ impl AntGather {
             t: 0,
             apples: 0,
             bombs: 0,
+            best_total: 0,
             obs: vec![0.0; obs_size],
         };
         env.observe();
@@ -158,6 +162,7 @@ impl AntGather {
             yaw,
             apples: self.apples,
             bombs: self.bombs,
+            best_total: self.best_total,
             ..Info::default()
         }
     }
@@ -183,6 +188,7 @@ impl Env for AntGather {
         self.t = 0;
         self.apples = 0;
         self.bombs = 0;
+        self.best_total = 0;
         self.observe();
         &self.obs
     }
@@ -206,6 +212,8 @@ impl Env for AntGather {
                     }
                 }
             }
+            let total = i64::from(self.apples) - i64::from(self.bombs);
+            self.best_total = self.best_total.max(total);
         }
         let term = &self.scene.termination;
         let fell = !(term.min_z..=term.max_z).contains(&torso[2]);

@@ -39,6 +39,10 @@ pub struct Info {
     /// Gather: apples and bombs eaten so far.
     pub apples: u32,
     pub bombs: u32,
+    /// Gather: the best running total of apples − bombs so far in the
+    /// episode (0 at reset), as the authors score an evaluation episode: a
+    /// bomb eaten after the peak does not lower it.
+    pub best_total: i64,
 }
 
 /// One step's outcome; `obs` borrows the env's buffer.

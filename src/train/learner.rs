@@ -66,6 +66,16 @@ impl Scenario {
             Scene::Maze(_) => f64::from(u8::from(last.success)),
         }
     }
+
+    /// An episode's score as the authors' code reports it (Table 1): Gather
+    /// the best running total of apples − bombs, Maze success (the same as
+    /// [`Scenario::score`]).
+    pub fn score_best(&self, last: &env::Info) -> f64 {
+        match self.scene {
+            Scene::Gather(_) => last.best_total as f64,
+            Scene::Maze(_) => self.score(last),
+        }
+    }
 }
 
 /// The flat baseline: one tanh MLP from the env observation to the torques.
@@ -242,6 +252,10 @@ pub struct EvalReport {
     /// Mean episode score: Gather apples − bombs, Maze success rate.
     pub score: f64,
     pub scores: Vec<f64>,
+    /// Mean episode score as the authors report it (Table 1): Gather the
+    /// best running total of apples − bombs, Maze success rate.
+    pub score_best: f64,
+    pub scores_best: Vec<f64>,
     /// SHES: goals reached over goals set in these episodes.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub goal_reach_rate: Option<f64>,
@@ -464,7 +478,8 @@ impl Learner {
         seed: u64,
     ) -> EvalReport {
         let eval_seed = |e: usize| episode_seed(seed, u64::MAX, 0, e as u64);
-        let results: Vec<(f64, u32, u32)> = match (self, state) {
+        // (score, score_best, goals set, goals reached) per episode.
+        let results: Vec<(f64, f64, u32, u32)> = match (self, state) {
             (Learner::Shes(shes), LearnerState::Shes(s)) => {
                 let (cn, pn) = (s.controller.obs.normaliser(), s.primitive.obs.normaliser());
                 (0..episodes)
@@ -488,7 +503,12 @@ impl Learner {
                             None,
                             None,
                         );
-                        (world.score(&out.last), out.goals_set, out.goals_reached)
+                        (
+                            world.score(&out.last),
+                            world.score_best(&out.last),
+                            out.goals_set,
+                            out.goals_reached,
+                        )
                     })
                     .collect()
             }
@@ -505,19 +525,23 @@ impl Learner {
                         };
                         let (_, _, last, _) =
                             flat_episode(&task.policy, env.as_mut(), &s.theta, &ctx, None);
-                        (world.score(&last), 0, 0)
+                        (world.score(&last), world.score_best(&last), 0, 0)
                     })
                     .collect()
             }
             _ => unreachable!("a learner and its own state"),
         };
         let scores: Vec<f64> = results.iter().map(|r| r.0).collect();
+        let scores_best: Vec<f64> = results.iter().map(|r| r.1).collect();
         let (set, reached) = results.iter().fold((0u64, 0u64), |(s, r), x| {
-            (s + u64::from(x.1), r + u64::from(x.2))
+            (s + u64::from(x.2), r + u64::from(x.3))
         });
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
         EvalReport {
-            score: scores.iter().sum::<f64>() / scores.len().max(1) as f64,
+            score: mean(&scores),
             scores,
+            score_best: mean(&scores_best),
+            scores_best,
             goal_reach_rate: matches!(self, Learner::Shes(_)).then(|| {
                 if set == 0 {
                     0.0

@@ -44,6 +44,9 @@ pub struct MetricsLine {
     pub env_steps_per_s: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub eval_score: Option<f64>,
+    /// The authors' score (Gather: best running total), see `EvalReport`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub eval_score_best: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub eval_goal_reach_rate: Option<f64>,
 }
@@ -239,6 +242,7 @@ impl Run {
                 env_steps_per_s: m.generation_env_steps as f64 / wall_s,
                 wall_s,
                 eval_score: eval.as_ref().map(|e| e.score),
+                eval_score_best: eval.as_ref().map(|e| e.score_best),
                 eval_goal_reach_rate: eval.as_ref().and_then(|e| e.goal_reach_rate),
                 generation: m,
             };

@@ -37,11 +37,18 @@ pub fn write(run: &Path) -> Result<()> {
     let panels = [
         (
             "evaluation score",
-            vec![Series {
-                name: "eval score",
-                colour: "#d62728",
-                points: series("eval_score"),
-            }],
+            vec![
+                Series {
+                    name: "at the end",
+                    colour: "#d62728",
+                    points: series("eval_score"),
+                },
+                Series {
+                    name: "best running total",
+                    colour: "#ff9896",
+                    points: series("eval_score_best"),
+                },
+            ],
         ),
         (
             "controller fitness (env return)",
