@@ -185,11 +185,12 @@ pub struct MlpBench {
     pub mlp_forward_us: f64,
 }
 
-/// The policy of the benches: the Ant Gather primitive's shape, 30 inputs,
-/// 256 × 256, 8 torques; its parameters and an input.
+/// The policy of the benches: 30 inputs, 256 × 256 (OpenAI's S-ES shape, the
+/// one the README's figures were measured on), 8 torques; its parameters and
+/// an input.
 pub fn mlp_fixture() -> (crate::policy::Mlp, Vec<f32>, Vec<f32>) {
-    let mlp = crate::policy::Mlp::new(30, &crate::policy::DEFAULT_HIDDEN, 8, 30.0);
-    let params = mlp.init(1);
+    let mlp = crate::policy::Mlp::new(30, &[256, 256], 8, 30.0);
+    let params = mlp.init(crate::policy::Init::Normc, 1);
     let input = (0..30).map(|i| (i as f32 * 0.1).sin()).collect();
     (mlp, params, input)
 }

@@ -80,7 +80,7 @@ impl Task for CartPole {
         4
     }
     fn initial_params(&self, seed: u64) -> Vec<f32> {
-        self.policy.init(seed)
+        self.policy.init(crate::policy::Init::Normc, seed)
     }
     fn episode(
         &self,

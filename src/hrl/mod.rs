@@ -27,7 +27,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::env::{Env, distance_2d};
 use crate::policy::mlp::standard_normal;
-use crate::policy::{Mlp, MlpScratch, ObsNorm, ObsStats};
+use crate::policy::{Init, Mlp, MlpScratch, ObsNorm, ObsStats};
 use crate::sensors::wrap_angle;
 
 /// Inputs the goal encoding adds in front of the env observation.
@@ -62,6 +62,8 @@ pub struct Hierarchy {
     pub interval: u64,
     /// Largest goal distance (k).
     pub distance: f64,
+    /// How both networks' first parameters are drawn.
+    pub init: Init,
 }
 
 impl Hierarchy {
@@ -91,7 +93,13 @@ impl Hierarchy {
             encoding,
             interval,
             distance,
+            init: Init::default(),
         }
+    }
+
+    /// The same hierarchy with its networks drawn by `init`.
+    pub fn with_init(self, init: Init) -> Hierarchy {
+        Hierarchy { init, ..self }
     }
 
     /// The relative goal (world frame) from the controller's output, for a

@@ -110,11 +110,11 @@ impl<F: Fn() -> Box<dyn Env> + Sync> Shes<F> {
         let h = &self.hierarchy;
         ShesState {
             controller: EsState::from_params(
-                h.controller.init(derive_seed(seed, 0xC0)),
+                h.controller.init(h.init, derive_seed(seed, 0xC0)),
                 h.controller.inputs(),
             ),
             primitive: EsState::from_params(
-                h.primitive.init(derive_seed(seed, 0x9E)),
+                h.primitive.init(h.init, derive_seed(seed, 0x9E)),
                 h.primitive.inputs(),
             ),
         }

@@ -20,6 +20,20 @@ pub struct Mlp {
     output_scale: f32,
 }
 
+/// How [`Mlp::init`] draws a network's first parameters.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Init {
+    /// Glorot-normal weights and biases, as the authors' code (Flux 0.11):
+    /// weight std √(2 / (n_in + n_out)), bias std √(2 / (1 + n_out)). The
+    /// outputs start spread over their whole range.
+    #[default]
+    Glorot,
+    /// OpenAI's starter: every output's incoming weights N(0, 1) scaled to
+    /// norm 1 (0.01 on the output layer), biases 0. The outputs start near 0.
+    Normc,
+}
+
 /// Reusable buffers for [`Mlp::forward`].
 #[derive(Clone, Debug)]
 pub struct MlpScratch {
@@ -60,10 +74,32 @@ impl Mlp {
         }
     }
 
-    /// Initial parameters: each layer's weights N(0, 1) with every output's
-    /// incoming weight vector scaled to norm 1 (0.01 for the output layer, so
-    /// a fresh policy acts near zero), biases 0.
-    pub fn init(&self, seed: u64) -> Vec<f32> {
+    /// Initial parameters drawn by `scheme` from `seed`, layer after layer.
+    pub fn init(&self, scheme: Init, seed: u64) -> Vec<f32> {
+        match scheme {
+            Init::Glorot => self.init_glorot(seed),
+            Init::Normc => self.init_normc(seed),
+        }
+    }
+
+    fn init_glorot(&self, seed: u64) -> Vec<f32> {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        let mut params = Vec::with_capacity(self.num_params());
+        for w in self.sizes.windows(2) {
+            let (n_in, n_out) = (w[0], w[1]);
+            let weight_std = (2.0 / (n_in + n_out) as f64).sqrt() as f32;
+            let bias_std = (2.0 / (1 + n_out) as f64).sqrt() as f32;
+            for _ in 0..n_in * n_out {
+                params.push(weight_std * standard_normal(&mut rng));
+            }
+            for _ in 0..n_out {
+                params.push(bias_std * standard_normal(&mut rng));
+            }
+        }
+        params
+    }
+
+    fn init_normc(&self, seed: u64) -> Vec<f32> {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         let mut params = Vec::with_capacity(self.num_params());
         let layers = self.sizes.len() - 1;
@@ -164,13 +200,43 @@ mod tests {
             mlp.num_params(),
             30 * 256 + 256 + 256 * 256 + 256 + 256 * 8 + 8
         );
-        assert_eq!(mlp.init(1).len(), mlp.num_params());
+        assert_eq!(mlp.init(Init::Normc, 1).len(), mlp.num_params());
+        assert_eq!(mlp.init(Init::Glorot, 1).len(), mlp.num_params());
+    }
+
+    #[test]
+    fn glorot_draws_weights_and_biases_at_their_spreads() {
+        let mlp = Mlp::new(300, &[200], 1, 1.0);
+        let p = mlp.init(Init::Glorot, 3);
+        let std = |v: &[f32]| {
+            let n = v.len() as f64;
+            let mean = v.iter().map(|&x| f64::from(x)).sum::<f64>() / n;
+            (v.iter()
+                .map(|&x| (f64::from(x) - mean).powi(2))
+                .sum::<f64>()
+                / n)
+                .sqrt()
+        };
+        let weights = &p[..300 * 200];
+        let biases = &p[300 * 200..300 * 200 + 200];
+        let (w, b) = (std(weights), std(biases));
+        assert!(
+            (w / (2.0f64 / 500.0).sqrt() - 1.0).abs() < 0.02,
+            "weight std {w}"
+        );
+        assert!(
+            (b / (2.0f64 / 201.0).sqrt() - 1.0).abs() < 0.15,
+            "bias std {b}"
+        );
+        // normc instead starts every bias at 0 and the output layer small.
+        let q = mlp.init(Init::Normc, 3);
+        assert!(q[300 * 200..300 * 200 + 200].iter().all(|&x| x == 0.0));
     }
 
     #[test]
     fn matches_a_plain_evaluation() {
         let mlp = Mlp::new(3, &[4], 2, 2.0);
-        let params = mlp.init(5);
+        let params = mlp.init(Init::Glorot, 5);
         let x = [0.5f32, -1.0, 2.0];
         // Plain f64 evaluation of the documented layout.
         let layer = |p: &[f32], x: &[f64], n_in: usize, n_out: usize| -> Vec<f64> {

@@ -5,8 +5,9 @@ pub mod mlp;
 pub mod obs_norm;
 pub mod tanh;
 
-pub use mlp::{Mlp, MlpScratch};
+pub use mlp::{Init, Mlp, MlpScratch};
 pub use obs_norm::{ObsNorm, ObsStats};
 
-/// Hidden layer sizes of the default policy (OpenAI's S-ES: two of 256).
-pub const DEFAULT_HIDDEN: [usize; 2] = [256, 256];
+/// Hidden layer sizes of the default networks: the authors' three of 256
+/// (OpenAI's S-ES starter has two).
+pub const DEFAULT_HIDDEN: [usize; 3] = [256, 256, 256];

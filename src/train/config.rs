@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::es::EsConfig;
 use crate::hrl::{ControllerKind, GoalEncoding};
+use crate::policy::Init;
 
 /// What is trained.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -57,6 +58,9 @@ pub struct TrainConfig {
     pub controller_distance: f64,
     /// Hidden layer sizes of every network.
     pub hidden: Vec<usize>,
+    /// How every network's first parameters are drawn: `glorot` (the
+    /// authors') or `normc` (OpenAI's starter, outputs near 0).
+    pub init: Init,
     /// Generations between evaluations (0: never) and their episodes.
     pub eval_every: u64,
     pub eval_episodes: usize,
@@ -90,6 +94,7 @@ impl Default for TrainConfig {
             controller_interval: 25,
             controller_distance: 5.0,
             hidden: crate::policy::DEFAULT_HIDDEN.to_vec(),
+            init: Init::default(),
             eval_every: 10,
             eval_episodes: 10,
             checkpoint_every: 10,

@@ -15,7 +15,7 @@ use crate::es::{EsState, NoiseTable, Strategy, Task};
 use crate::hrl::shes::{Shes, ShesState};
 use crate::hrl::{Hierarchy, Policies, Scratch, run_episode};
 use crate::physics::PhysicsConfig;
-use crate::policy::{Mlp, ObsStats};
+use crate::policy::{Init, Mlp, ObsStats};
 use crate::robot::RobotModel;
 use crate::scene::Scene;
 
@@ -81,6 +81,7 @@ impl Scenario {
 /// The flat baseline: one tanh MLP from the env observation to the torques.
 pub struct FlatTask {
     pub policy: Mlp,
+    pub init: Init,
     make_env: EnvFactory,
     cancel: Arc<AtomicBool>,
 }
@@ -93,7 +94,7 @@ impl Task for FlatTask {
         self.policy.inputs()
     }
     fn initial_params(&self, seed: u64) -> Vec<f32> {
-        self.policy.init(seed)
+        self.policy.init(self.init, seed)
     }
     fn episode(
         &self,
@@ -352,13 +353,15 @@ impl Learner {
                     config.goal_encoding,
                     config.controller_interval,
                     config.controller_distance,
-                );
+                )
+                .with_init(config.init);
                 Learner::Shes(Shes::new(h, config.es(), world.factory(Mode::Training))?)
             }
             Method::Es => Learner::Flat {
                 strategy: Strategy::new(config.es())?,
                 task: FlatTask {
                     policy: Mlp::new(obs, &config.hidden, actions, scale),
+                    init: config.init,
                     make_env: world.factory(Mode::Training),
                     cancel,
                 },
