@@ -11,10 +11,12 @@
 //!   o_h sets the goal max(o_h·k, 1) m along its direction. The absolute
 //!   target then stays fixed until the next controller step.
 //! - **Primitive** (every step): input [goal encoding (3), env observation];
-//!   `angle` (default): sin θ, cos θ, d_c/1000 with θ the bearing of the
-//!   target minus the torso's yaw and d_c the distance when the goal was set;
-//!   `vector`: the unit vector to the target in the world frame and the
-//!   current distance d_t/1000. Output: the 8 torques (tanh × 30).
+//!   `angle` (default, the authors'): sin θ, cos θ, d/1000 with θ the bearing
+//!   of the target minus the torso's yaw and d the distance to it after the
+//!   previous step (d_c, the distance when the goal was set, right after a
+//!   controller step); `angle_dc`: the same with d_c throughout (the earlier
+//!   default); `vector`: the unit vector to the target in the world frame
+//!   and d/1000. Output: the 8 torques (tanh × 30).
 //! - **Primitive reward** each step: 1 − d_t/d_c + (1 if d_t < 1 else 0).
 //!
 //! [`run_episode`] runs one episode of the hierarchy; [`shes`] co-evolves
@@ -45,8 +47,15 @@ pub enum ControllerKind {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum GoalEncoding {
-    /// sin θ, cos θ, d_c / 1000 in the torso's frame.
+    /// sin θ, cos θ in the torso's frame, and the distance to the target
+    /// after the previous step / 1000 (d_c right after a controller step):
+    /// the authors' input.
     Angle,
+    /// sin θ, cos θ, and d_c / 1000 (the distance at which the goal was set,
+    /// fixed until the next controller step): the earlier default.
+    #[serde(rename = "angle_dc")]
+    #[value(name = "angle_dc")]
+    AngleDc,
     /// Unit vector to the target (world frame), d_t / 1000.
     Vector,
 }
@@ -139,11 +148,16 @@ impl Hierarchy {
         let (dx, dy) = (target[0] - torso[0], target[1] - torso[1]);
         let d_t = (dx * dx + dy * dy).sqrt();
         match self.encoding {
-            GoalEncoding::Angle => {
+            GoalEncoding::Angle | GoalEncoding::AngleDc => {
                 let theta = wrap_angle(libm::atan2(dy, dx) - yaw);
                 out[0] = libm::sin(theta) as f32;
                 out[1] = libm::cos(theta) as f32;
-                out[2] = (d_c / 1000.0) as f32;
+                let d = if self.encoding == GoalEncoding::Angle {
+                    d_t
+                } else {
+                    d_c
+                };
+                out[2] = (d / 1000.0) as f32;
             }
             GoalEncoding::Vector => {
                 let (ux, uy) = if d_t > 0.0 {
@@ -385,11 +399,15 @@ mod tests {
     fn encodings() {
         let mut out = [0.0f32; 3];
         let h = hierarchy(ControllerKind::Direct, GoalEncoding::Angle);
-        // Target straight to the left of a robot facing +x.
+        // Target straight to the left of a robot facing +x, 2 m away (the
+        // goal was set 2.5 m away): the input is today's distance.
         h.encode([1.0, 1.0], 0.0, [1.0, 3.0], 2.5, &mut out);
         assert!(
-            (out[0] - 1.0).abs() < 1e-6 && out[1].abs() < 1e-6 && (out[2] - 0.0025).abs() < 1e-9
+            (out[0] - 1.0).abs() < 1e-6 && out[1].abs() < 1e-6 && (out[2] - 0.002).abs() < 1e-9
         );
+        let dc = hierarchy(ControllerKind::Direct, GoalEncoding::AngleDc);
+        dc.encode([1.0, 1.0], 0.0, [1.0, 3.0], 2.5, &mut out);
+        assert!((out[0] - 1.0).abs() < 1e-6 && (out[2] - 0.0025).abs() < 1e-9);
         // Facing +y, the same target is straight ahead.
         h.encode(
             [1.0, 1.0],

@@ -258,6 +258,19 @@ mod tests {
             (c.lr, c.hidden.clone(), c.scene.as_str(), c.method),
             (0.05, vec![64, 32], "maze", Method::Es)
         );
+        // The earlier defaults stay a key away.
+        assert_eq!(
+            (c.init, c.goal_encoding),
+            (Init::Glorot, GoalEncoding::Angle)
+        );
+        c.set("init=normc").unwrap();
+        c.set("goal_encoding=angle_dc").unwrap();
+        assert_eq!(
+            (c.init, c.goal_encoding),
+            (Init::Normc, GoalEncoding::AngleDc)
+        );
+        let e = c.set("init=xavier").unwrap_err().to_string();
+        assert!(e.contains("init"), "{e}");
         let e = c.set("learning_rate=0.1").unwrap_err().to_string();
         assert!(
             e.contains("learning_rate") && e.contains("unknown key"),
