@@ -410,10 +410,9 @@ pub fn run() -> Result<()> {
                     report.score
                 );
                 println!("  per episode: {:?}", report.scores);
-                if matches!(world.scene, Scene::Gather(_)) {
+                if let (Some(best), Some(per_episode)) = (report.score_best, &report.scores_best) {
                     println!(
-                        "  score as the authors report it (best running total): {:.3}, per episode {:?}",
-                        report.score_best, report.scores_best
+                        "  score as the authors report it (best running total): {best:.3}, per episode {per_episode:?}"
                     );
                 }
                 if let Some(r) = report.goal_reach_rate {

@@ -67,13 +67,13 @@ impl Scenario {
         }
     }
 
-    /// An episode's score as the authors' code reports it (Table 1): Gather
-    /// the best running total of apples − bombs, Maze success (the same as
-    /// [`Scenario::score`]).
-    pub fn score_best(&self, last: &env::Info) -> f64 {
+    /// Gather: an episode's score as the authors' code reports it (Table 1),
+    /// the best running total of apples − bombs. `None` for Maze, whose
+    /// score is the same either way.
+    pub fn score_best(&self, last: &env::Info) -> Option<f64> {
         match self.scene {
-            Scene::Gather(_) => last.best_total as f64,
-            Scene::Maze(_) => self.score(last),
+            Scene::Gather(_) => Some(last.best_total as f64),
+            Scene::Maze(_) => None,
         }
     }
 }
@@ -253,10 +253,12 @@ pub struct EvalReport {
     /// Mean episode score: Gather apples − bombs, Maze success rate.
     pub score: f64,
     pub scores: Vec<f64>,
-    /// Mean episode score as the authors report it (Table 1): Gather the
-    /// best running total of apples − bombs, Maze success rate.
-    pub score_best: f64,
-    pub scores_best: Vec<f64>,
+    /// Gather: the mean episode score as the authors report it (Table 1),
+    /// the best running total of apples − bombs.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub score_best: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scores_best: Option<Vec<f64>>,
     /// SHES: goals reached over goals set in these episodes.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub goal_reach_rate: Option<f64>,
@@ -482,7 +484,7 @@ impl Learner {
     ) -> EvalReport {
         let eval_seed = |e: usize| episode_seed(seed, u64::MAX, 0, e as u64);
         // (score, score_best, goals set, goals reached) per episode.
-        let results: Vec<(f64, f64, u32, u32)> = match (self, state) {
+        let results: Vec<(f64, Option<f64>, u32, u32)> = match (self, state) {
             (Learner::Shes(shes), LearnerState::Shes(s)) => {
                 let (cn, pn) = (s.controller.obs.normaliser(), s.primitive.obs.normaliser());
                 (0..episodes)
@@ -535,7 +537,7 @@ impl Learner {
             _ => unreachable!("a learner and its own state"),
         };
         let scores: Vec<f64> = results.iter().map(|r| r.0).collect();
-        let scores_best: Vec<f64> = results.iter().map(|r| r.1).collect();
+        let scores_best: Option<Vec<f64>> = results.iter().map(|r| r.1).collect();
         let (set, reached) = results.iter().fold((0u64, 0u64), |(s, r), x| {
             (s + u64::from(x.2), r + u64::from(x.3))
         });
@@ -543,7 +545,7 @@ impl Learner {
         EvalReport {
             score: mean(&scores),
             scores,
-            score_best: mean(&scores_best),
+            score_best: scores_best.as_deref().map(mean),
             scores_best,
             goal_reach_rate: matches!(self, Learner::Shes(_)).then(|| {
                 if set == 0 {

@@ -242,7 +242,7 @@ impl Run {
                 env_steps_per_s: m.generation_env_steps as f64 / wall_s,
                 wall_s,
                 eval_score: eval.as_ref().map(|e| e.score),
-                eval_score_best: eval.as_ref().map(|e| e.score_best),
+                eval_score_best: eval.as_ref().and_then(|e| e.score_best),
                 eval_goal_reach_rate: eval.as_ref().and_then(|e| e.goal_reach_rate),
                 generation: m,
             };
