@@ -257,6 +257,7 @@ impl EsFixture {
                 fitness: ((k * 7919) % 256) as f64,
                 steps: 500,
                 failed: false,
+                tally: Default::default(),
                 obs: None,
             })
             .collect();
@@ -374,7 +375,7 @@ pub fn env(model: &RobotModel, config: &PhysicsConfig, runs: usize, steps: usize
     };
     let mut maze_env = AntMaze::new(maze.clone(), model.clone(), config.clone(), Mode::Training);
     let mut gather_env = AntGather::new(gather.clone(), model.clone(), config.clone());
-    let (maze_walls, gather_walls) = (maze.walls(), gather.walls());
+    let (maze_walls, gather_walls) = (maze.walls(), gather.arena.walls());
     let mut rates = [const { Vec::new() }; 5];
     for _ in 0..runs {
         rates[0].push(time_physics(model, config, &controls));

@@ -78,6 +78,23 @@ enum Command {
     },
     /// Draw a run's learning curve (RUN/learning_curve.svg).
     Plot { run: PathBuf },
+    /// Draw one metric of several runs against env steps: each argument is
+    /// a group of run folders joined by commas (seeds of one setting),
+    /// drawn as their mean ± one standard deviation.
+    Compare {
+        /// Groups of runs: `a-seed1,a-seed2 b-seed1,b-seed2` (a folder alone
+        /// is a group of one).
+        #[arg(required = true, value_name = "RUN[,RUN...]")]
+        groups: Vec<String>,
+        /// The metrics.jsonl key to draw (eval_score, eval_score_best,
+        /// controller_fitness_mean, primitive_fitness_mean, goal_reach_rate,
+        /// eval_goal_reach_rate, eval_mean_progress, ...).
+        #[arg(long, default_value = "eval_score")]
+        metric: String,
+        /// Output SVG file.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Run open-loop controls and write the state trace (MuJoCo layout).
     Trace {
         /// Controls CSV: one row per env step, one column per actuator.
@@ -150,7 +167,7 @@ enum Command {
 /// `shes train`'s flags.
 #[derive(clap::Args, Debug)]
 struct TrainArgs {
-    /// A built-in scene (maze, gather) or a scene file [default: gather].
+    /// A built-in scene (maze, gather, flagrun) or a scene file [default: gather].
     #[arg(long)]
     scene: Option<String>,
     /// shes or es (the flat baseline) [default: shes].
@@ -165,6 +182,10 @@ struct TrainArgs {
     /// key=value, repeatable (keys as in RUN/config.toml).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     sets: Vec<String>,
+    /// SHES: start the primitive from this checkpoint's (a Flagrun ES run's
+    /// policy, or a SHES run's primitive), with its observation statistics.
+    #[arg(long, value_name = "CKPT")]
+    init_primitive: Option<PathBuf>,
     /// Generation to train up to (a total; with --resume, the total to reach).
     #[arg(long, default_value_t = DEFAULT_GENERATIONS)]
     generations: u64,
@@ -264,6 +285,7 @@ fn train(args: TrainArgs) -> Result<()> {
         controller,
         config: config_file,
         sets,
+        init_primitive,
         generations,
         threads,
         seed,
@@ -291,6 +313,7 @@ fn train(args: TrainArgs) -> Result<()> {
                 ("--controller", controller.is_some()),
                 ("--config", config_file.is_some()),
                 ("--set", !sets.is_empty()),
+                ("--init-primitive", init_primitive.is_some()),
                 ("--seed", seed.is_some()),
                 ("--out", out.is_some()),
             ]
@@ -328,6 +351,9 @@ fn train(args: TrainArgs) -> Result<()> {
             }
             for s in &sets {
                 config.set(s)?;
+            }
+            if let Some(p) = init_primitive {
+                config.init_primitive = Some(p.display().to_string());
             }
             let dir = out.unwrap_or_else(|| crate::train::default_run_dir(&config));
             Run::create(&dir, config, robot, cancel.clone())?
@@ -395,10 +421,7 @@ pub fn run() -> Result<()> {
                 v["scene"] = config.scene.clone().into();
                 println!("{v}");
             } else {
-                let what = match world.scene {
-                    Scene::Gather(_) => "apples - bombs",
-                    Scene::Maze(_) => "success rate at the evaluation target",
-                };
+                let what = world.score_meaning();
                 println!(
                     "{}: generation {}, {:.2} M env steps",
                     checkpoint.display(),
@@ -406,8 +429,8 @@ pub fn run() -> Result<()> {
                     state.env_steps() as f64 / 1e6
                 );
                 println!(
-                    "  score ({what}) over {episodes} episodes: {:.3}",
-                    report.score
+                    "  score ({what}) over {episodes} episodes: {:.3} ± {:.3} (std)",
+                    report.score, report.score_std
                 );
                 println!("  per episode: {:?}", report.scores);
                 if let (Some(best), Some(per_episode)) = (report.score_best, &report.scores_best) {
@@ -416,8 +439,12 @@ pub fn run() -> Result<()> {
                     );
                 }
                 if let Some(r) = report.goal_reach_rate {
-                    println!("  primitive goal-reach rate: {:.3}", r);
+                    println!("  goal-reach rate: {r:.3}");
                 }
+                if let Some(p) = report.mean_progress {
+                    println!("  mean progress per goal (1 - d_last/d_set): {p:.3}");
+                }
+                println!("  episodes ended early (falls): {}", report.terminated);
             }
         }
         Command::Plot { run } => {
@@ -428,6 +455,27 @@ pub fn run() -> Result<()> {
             );
             crate::train::plot::write(&run)?;
             eprintln!("wrote {}", run.join("learning_curve.svg").display());
+        }
+        Command::Compare {
+            groups,
+            metric,
+            out,
+        } => {
+            let groups: Vec<Vec<PathBuf>> = groups
+                .iter()
+                .map(|g| {
+                    g.split(',')
+                        .filter(|r| !r.is_empty())
+                        .map(PathBuf::from)
+                        .collect()
+                })
+                .collect();
+            anyhow::ensure!(
+                groups.iter().all(|g| !g.is_empty()),
+                "every group needs a run folder"
+            );
+            crate::train::plot::compare(&groups, &metric, &out)?;
+            eprintln!("wrote {}", out.display());
         }
         Command::Trace {
             controls,

@@ -4,6 +4,7 @@
 
 use std::fmt::Write as _;
 
+use crate::env::flagrun::AntFlagrun;
 use crate::env::gather::{AntGather, Object};
 use crate::env::maze::AntMaze;
 use crate::env::{Env, Mode, TimeLimit};
@@ -79,6 +80,20 @@ pub fn record_episode(
             record.title = format!(
                 "Ant Gather, seed {seed}: {} steps, {apples} apples, {bombs} bombs",
                 record.steps
+            );
+        }
+        Scene::Flagrun(f) => {
+            let mut env = TimeLimit::new(
+                AntFlagrun::new(f.clone(), robot.clone(), physics.clone()),
+                f.episode_steps,
+            );
+            drive(&mut env, seed, &mut record);
+            record.targets = env.targets();
+            record.target_radius = Some(crate::env::goal::REACH_RADIUS);
+            record.title = format!(
+                "Ant Flagrun, seed {seed}: {} steps, {} flags",
+                record.steps,
+                record.targets.len()
             );
         }
     }

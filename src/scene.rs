@@ -1,8 +1,10 @@
-//! Scenes as data: the Ant Maze and Ant Gather layouts, read from TOML.
+//! Scenes as data: the Ant Maze, Ant Gather and Ant Flagrun layouts, read
+//! from TOML.
 //!
 //! Wherever the command line takes `--scene`, it takes a built-in name
-//! (`maze`, `gather`: `scenes/ant_maze.toml`, `scenes/ant_gather.toml`,
-//! embedded in the binary) or the path of a scene file. The files document
+//! (`maze`, `gather`, `flagrun`: `scenes/ant_maze.toml`,
+//! `scenes/ant_gather.toml`, `scenes/ant_flagrun.toml`, embedded in the
+//! binary) or the path of a scene file. The files document
 //! every field; [`Scene::load`] validates them and names the file and field
 //! of anything wrong. A scene is pure data; `env` turns it into an episode.
 
@@ -14,6 +16,7 @@ use crate::physics::StaticBox;
 
 pub const MAZE_TOML: &str = include_str!("../scenes/ant_maze.toml");
 pub const GATHER_TOML: &str = include_str!("../scenes/ant_gather.toml");
+pub const FLAGRUN_TOML: &str = include_str!("../scenes/ant_flagrun.toml");
 
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
@@ -37,6 +40,7 @@ pub enum SceneError {
 pub enum Scene {
     Maze(MazeScene),
     Gather(GatherScene),
+    Flagrun(FlagrunScene),
 }
 
 #[derive(Clone, Debug, PartialEq, Deserialize)]
@@ -128,6 +132,31 @@ pub struct Termination {
     pub dying_penalty: f64,
 }
 
+/// Where Flagrun's flags go.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FlagRule {
+    /// Half-width (m) of the square around the torso a flag is drawn from.
+    pub spread: f64,
+    /// Flags closer than this (m) are redrawn.
+    pub min_distance: f64,
+    /// Env steps between flag moves.
+    pub interval: u64,
+}
+
+/// The flagrun scene (file layout of `scenes/ant_flagrun.toml`).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FlagrunScene {
+    /// "flagrun".
+    pub kind: String,
+    pub episode_steps: u64,
+    pub arena: Arena,
+    pub flags: FlagRule,
+    pub termination: Termination,
+    pub start: Start,
+}
+
 /// The gather scene (file layout of `scenes/ant_gather.toml`).
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -156,6 +185,7 @@ impl Scene {
         match name_or_path {
             "maze" => Self::parse(MAZE_TOML, "scenes/ant_maze.toml"),
             "gather" => Self::parse(GATHER_TOML, "scenes/ant_gather.toml"),
+            "flagrun" => Self::parse(FLAGRUN_TOML, "scenes/ant_flagrun.toml"),
             path => {
                 let text =
                     std::fs::read_to_string(Path::new(path)).map_err(|source| SceneError::Io {
@@ -177,11 +207,12 @@ impl Scene {
         let scene = match kind.kind.as_str() {
             "maze" => Scene::Maze(toml::from_str(text).map_err(parse_error)?),
             "gather" => Scene::Gather(toml::from_str(text).map_err(parse_error)?),
+            "flagrun" => Scene::Flagrun(toml::from_str(text).map_err(parse_error)?),
             other => {
                 return Err(SceneError::Invalid {
                     file: file.to_string(),
                     field: "kind".into(),
-                    message: format!("unknown scene kind '{other}' (maze or gather)"),
+                    message: format!("unknown scene kind '{other}' (maze, gather or flagrun)"),
                 });
             }
         };
@@ -193,13 +224,25 @@ impl Scene {
         match self {
             Scene::Maze(m) => m.episode_steps,
             Scene::Gather(g) => g.episode_steps,
+            Scene::Flagrun(f) => f.episode_steps,
         }
+    }
+
+    /// The same scene with episodes of `steps` env steps.
+    pub fn with_episode_steps(mut self, steps: u64) -> Scene {
+        match &mut self {
+            Scene::Maze(m) => m.episode_steps = steps,
+            Scene::Gather(g) => g.episode_steps = steps,
+            Scene::Flagrun(f) => f.episode_steps = steps,
+        }
+        self
     }
 
     pub fn start(&self) -> &Start {
         match self {
             Scene::Maze(m) => &m.start,
             Scene::Gather(g) => &g.start,
+            Scene::Flagrun(f) => &f.start,
         }
     }
 
@@ -207,7 +250,8 @@ impl Scene {
     pub fn walls(&self) -> Vec<StaticBox> {
         match self {
             Scene::Maze(m) => m.walls(),
-            Scene::Gather(g) => g.walls(),
+            Scene::Gather(g) => g.arena.walls(),
+            Scene::Flagrun(f) => f.arena.walls(),
         }
     }
 
@@ -295,15 +339,7 @@ impl Scene {
             }
             Scene::Gather(g) => {
                 let a = &g.arena;
-                for (field, v) in [
-                    ("arena.half_size", a.half_size),
-                    ("arena.wall_thickness", a.wall_thickness),
-                    ("arena.wall_height", a.wall_height),
-                ] {
-                    if !positive(v) {
-                        return bad(field, "must be > 0".into());
-                    }
-                }
+                Self::validate_arena(a, &g.termination, file)?;
                 let o = &g.objects;
                 if !positive(o.spawn_half_size) || o.spawn_half_size > a.half_size {
                     return bad(
@@ -333,14 +369,54 @@ impl Scene {
                 if !positive(s.range) {
                     return bad("sensors.range", "must be > 0".into());
                 }
-                let t = &g.termination;
-                if !(t.min_z.is_finite() && t.max_z.is_finite() && t.min_z < t.max_z) {
-                    return bad("termination", "need finite min_z < max_z".into());
+            }
+            Scene::Flagrun(f) => {
+                Self::validate_arena(&f.arena, &f.termination, file)?;
+                let r = &f.flags;
+                if !positive(r.spread) {
+                    return bad("flags.spread", "must be > 0".into());
                 }
-                if !t.dying_penalty.is_finite() {
-                    return bad("termination.dying_penalty", "must be finite".into());
+                // The draw square must hold points at least min_distance away.
+                if !(r.min_distance.is_finite()
+                    && r.min_distance >= 0.0
+                    && r.min_distance < 0.9 * r.spread)
+                {
+                    return bad(
+                        "flags.min_distance",
+                        "must be >= 0 and below 0.9 x flags.spread".into(),
+                    );
+                }
+                if r.interval == 0 {
+                    return bad("flags.interval", "must be at least 1".into());
                 }
             }
+        }
+        Ok(())
+    }
+
+    /// The checks an open walled square and a height band share.
+    fn validate_arena(a: &Arena, t: &Termination, file: &str) -> Result<(), SceneError> {
+        let bad = |field: &str, message: &str| {
+            Err(SceneError::Invalid {
+                file: file.to_string(),
+                field: field.to_string(),
+                message: message.to_string(),
+            })
+        };
+        for (field, v) in [
+            ("arena.half_size", a.half_size),
+            ("arena.wall_thickness", a.wall_thickness),
+            ("arena.wall_height", a.wall_height),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(field, "must be > 0");
+            }
+        }
+        if !(t.min_z.is_finite() && t.max_z.is_finite() && t.min_z < t.max_z) {
+            return bad("termination", "need finite min_z < max_z");
+        }
+        if !t.dying_penalty.is_finite() {
+            return bad("termination.dying_penalty", "must be finite");
         }
         Ok(())
     }
@@ -422,10 +498,10 @@ impl MazeScene {
     }
 }
 
-impl GatherScene {
+impl Arena {
     /// Four walls ringing the open interior.
     pub fn walls(&self) -> Vec<StaticBox> {
-        let a = &self.arena;
+        let a = self;
         let (h, t, z) = (a.half_size, a.wall_thickness / 2.0, a.wall_height / 2.0);
         let long = h + 2.0 * t;
         vec![
@@ -470,7 +546,14 @@ mod tests {
             (g.objects.apples, g.objects.bombs, g.sensors.bins),
             (8, 8, 10)
         );
-        assert_eq!(g.walls().len(), 4);
+        assert_eq!(g.arena.walls().len(), 4);
+        let Scene::Flagrun(f) = Scene::load("flagrun").unwrap() else {
+            panic!("flagrun")
+        };
+        assert_eq!((f.flags.spread, f.flags.interval), (4.0, 25));
+        // The walls' inner faces are at ±12 m, as the authors' block world.
+        let east = &f.arena.walls()[0];
+        assert_eq!(east.center[0] - east.half_extents[0], 12.0);
     }
 
     fn err(text: &str) -> String {
@@ -495,6 +578,12 @@ mod tests {
         assert!(e.contains("sensors.bins"), "{e}");
         let e = err(&GATHER_TOML.replace("falloff = \"quadratic\"", "falloff = \"cubic\""));
         assert!(e.contains("falloff") || e.contains("cubic"), "{e}");
+        let e = err(&FLAGRUN_TOML.replace("interval = 25", "interval = 0"));
+        assert!(e.contains("flags.interval"), "{e}");
+        let e = err(&FLAGRUN_TOML.replace("min_distance = 1.0", "min_distance = 9.0"));
+        assert!(e.contains("flags.min_distance"), "{e}");
+        let e = err(&FLAGRUN_TOML.replace("half_size = 12.0", "half_size = 0.0"));
+        assert!(e.contains("arena.half_size"), "{e}");
         let e = err(&GATHER_TOML.replace("kind = \"gather\"", "kind = \"forest\""));
         assert!(e.contains("forest"), "{e}");
         let e = Scene::load("/no/such/scene.toml").unwrap_err().to_string();

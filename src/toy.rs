@@ -3,7 +3,7 @@
 
 use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 
-use crate::es::task::{Episode, EpisodeContext, EpisodeFailure, Task};
+use crate::es::task::{Episode, EpisodeContext, EpisodeFailure, Tally, Task};
 use crate::policy::mlp::standard_normal;
 use crate::policy::{Mlp, ObsStats};
 
@@ -50,6 +50,7 @@ impl Task for Sphere {
         Ok(Episode {
             ret: -self.distance(params).powi(2),
             steps: 1,
+            tally: Tally::default(),
         })
     }
 }
@@ -131,6 +132,10 @@ impl Task for CartPole {
         Ok(Episode {
             ret: steps as f64,
             steps,
+            tally: Tally {
+                terminated: u64::from(steps < self.max_steps),
+                ..Tally::default()
+            },
         })
     }
 }

@@ -1,12 +1,14 @@
 //! The two scenes as environments: observation layouts, targets, rewards,
 //! walls, objects, termination and determinism.
 
+use shes::env::flagrun::AntFlagrun;
 use shes::env::gather::AntGather;
+use shes::env::goal::{progress, walk_reward};
 use shes::env::maze::AntMaze;
 use shes::env::{Env, Mode, make};
 use shes::physics::{Base, PhysicsConfig, World};
 use shes::robot::RobotModel;
-use shes::scene::{GATHER_TOML, MAZE_TOML, Scene};
+use shes::scene::{FLAGRUN_TOML, GATHER_TOML, MAZE_TOML, Scene};
 
 fn ant() -> RobotModel {
     RobotModel::ant().unwrap()
@@ -287,4 +289,95 @@ fn gather_best_total_is_the_best_running_total() {
     }
     // Not vacuous: some episodes ate a bomb after their best total.
     assert!(fell_after_peak > 0);
+}
+
+fn flagrun() -> AntFlagrun {
+    let Scene::Flagrun(scene) = Scene::parse(FLAGRUN_TOML, "flagrun").unwrap() else {
+        panic!("flagrun")
+    };
+    AntFlagrun::new(scene, ant(), PhysicsConfig::default())
+}
+
+fn trot() -> Vec<Vec<f64>> {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/trot.controls.csv"
+    ))
+    .unwrap();
+    shes::trace::parse_controls(&text, "trot", 8).unwrap()
+}
+
+#[test]
+fn flagrun_observation_is_a_primitives_input() {
+    let mut env = flagrun();
+    assert_eq!((env.obs_size(), env.robot_obs()), (32, 3..32));
+    let obs = env.reset(4).to_vec();
+    let flag = env.targets()[0];
+    let d = (flag[0] * flag[0] + flag[1] * flag[1]).sqrt();
+    // Placed around the start within the spread square, at least 1 m away.
+    assert!(
+        flag[0].abs() <= 4.0 && flag[1].abs() <= 4.0 && d >= 1.0,
+        "{flag:?}"
+    );
+    // sin, cos of the bearing (the ant faces +x at reset) and d / 1000.
+    let bearing = flag[1].atan2(flag[0]);
+    assert!((f64::from(obs[0]) - bearing.sin()).abs() < 1e-5);
+    assert!((f64::from(obs[1]) - bearing.cos()).abs() < 1e-5);
+    assert!((f64::from(obs[2]) * 1000.0 - d).abs() < 1e-3);
+    // Then the robot: qpos from the torso's (0, 0, 0.75), then qvel.
+    assert_eq!(&obs[3..6], &[0.0, 0.0, 0.75]);
+    assert!(obs[18..].iter().all(|v| *v == 0.0));
+}
+
+#[test]
+fn flagrun_moves_the_flag_and_counts_progress() {
+    let mut env = flagrun();
+    let controls = trot();
+    for seed in 0..3 {
+        env.reset(seed);
+        let (mut finished, mut reached, mut hit) = (0.0, 0u32, false);
+        let mut flag = env.targets()[0];
+        let mut d_c = (flag[0] * flag[0] + flag[1] * flag[1]).sqrt();
+        for (t, c) in controls.iter().take(110).enumerate() {
+            let s = env.step(c);
+            assert!(!s.terminated, "seed {seed} fell at {t}");
+            let torso = s.info.torso;
+            let d = ((flag[0] - torso[0]).powi(2) + (flag[1] - torso[1]).powi(2)).sqrt();
+            assert!(
+                (s.reward - walk_reward(d, d_c)).abs() < 1e-12,
+                "seed {seed}, step {t}"
+            );
+            if d < 1.0 && !hit {
+                hit = true;
+                reached += 1;
+            }
+            let step = t as u64 + 1;
+            // Flags walked towards: one per started 25-step period.
+            assert_eq!(
+                u64::from(s.info.goals_set),
+                step.div_ceil(25),
+                "step {step}"
+            );
+            assert_eq!(s.info.goals_reached, reached);
+            if step.is_multiple_of(25) {
+                finished += progress(d, d_c);
+                assert!((s.info.goal_progress - finished).abs() < 1e-9);
+                // The new flag is drawn around where the torso is now.
+                let placed = env.targets();
+                assert_eq!(placed.len() as u64, step / 25 + 1);
+                flag = *placed.last().unwrap();
+                d_c = ((flag[0] - torso[0]).powi(2) + (flag[1] - torso[1]).powi(2)).sqrt();
+                assert!(d_c >= 1.0 && (flag[0] - torso[0]).abs() <= 4.0);
+                hit = false;
+            } else {
+                assert!((s.info.goal_progress - finished - progress(d, d_c)).abs() < 1e-9);
+            }
+        }
+    }
+    // The same seed, the same flags.
+    env.reset(1);
+    let a = env.targets();
+    env.reset(2);
+    env.reset(1);
+    assert_eq!(a, env.targets());
 }

@@ -245,6 +245,7 @@ impl Task for Probe {
         Ok(Episode {
             ret: f64::from(params[0]),
             steps: 1,
+            tally: Default::default(),
         })
     }
 }

@@ -415,3 +415,156 @@ fn the_onehot_controller_and_vector_encoding_train() {
     let config = std::fs::read_to_string(dir.join("onehot/config.toml")).unwrap();
     assert!(config.contains("controller = \"onehot\""));
 }
+
+/// The primitive's parameters in a checkpoint (the flat policy's, if it
+/// holds one network).
+fn primitive_theta(ckpt: &Path) -> Vec<f32> {
+    let (_, states) = shes::es::checkpoint::load(ckpt).unwrap();
+    states.last().unwrap().theta.clone()
+}
+
+#[test]
+fn a_flagrun_walker_seeds_the_shes_primitive() {
+    let dir = temp_dir("seed");
+    let walker = dir.join("walker");
+    let out = train(
+        &[
+            &["--generations", "2", "--method", "es", "--scene", "flagrun"],
+            TINY,
+        ]
+        .concat(),
+        &walker,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let walker_ckpt = walker.join("checkpoints/latest.ckpt");
+    let (_, states) = shes::es::checkpoint::load(&walker_ckpt).unwrap();
+    assert_eq!(states[0].obs.dim(), 32, "Flagrun's inputs");
+
+    // Seeded and frozen: the primitive stays the walker's, statistics too.
+    let frozen = dir.join("frozen");
+    let out = train(
+        &[
+            &[
+                "--generations",
+                "2",
+                "--scene",
+                "gather",
+                "--set",
+                "primitive_lr=0",
+                "--set",
+                "primitive_obs=robot",
+            ],
+            TINY,
+            &["--init-primitive", walker_ckpt.to_str().unwrap()],
+        ]
+        .concat(),
+        &frozen,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let start = frozen.join("checkpoints/gen-000000.ckpt");
+    assert_eq!(
+        primitive_theta(&start),
+        states[0].theta,
+        "seeded at generation 0"
+    );
+    let (_, end) = shes::es::checkpoint::load(&frozen.join("checkpoints/latest.ckpt")).unwrap();
+    assert_eq!(end[1].theta, states[0].theta, "primitive_lr = 0 freezes it");
+    assert_eq!(end[1].obs, states[0].obs, "and its statistics");
+    let (_, begun) = shes::es::checkpoint::load(&start).unwrap();
+    assert_ne!(end[0].theta, begun[0].theta, "the controller learns");
+
+    // Seeded and co-evolved: the primitive moves on from the walker.
+    let coevolved = dir.join("coevolved");
+    let out = train(
+        &[
+            &[
+                "--generations",
+                "1",
+                "--scene",
+                "gather",
+                "--set",
+                "primitive_obs=robot",
+            ],
+            TINY,
+            &["--init-primitive", walker_ckpt.to_str().unwrap()],
+        ]
+        .concat(),
+        &coevolved,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_ne!(
+        primitive_theta(&coevolved.join("checkpoints/latest.ckpt")),
+        states[0].theta
+    );
+
+    // A primitive that reads the whole observation does not fit: a clear
+    // error with both shapes, and no run folder.
+    let misfit = dir.join("misfit");
+    let out = train(
+        &[
+            &[
+                "--generations",
+                "1",
+                "--scene",
+                "gather",
+                "--set",
+                "primitive_obs=full",
+            ],
+            TINY,
+            &["--init-primitive", walker_ckpt.to_str().unwrap()],
+        ]
+        .concat(),
+        &misfit,
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("(parameters, inputs)") && err.contains("32)") && err.contains("53)"),
+        "{err}"
+    );
+    assert!(!misfit.exists(), "nothing written");
+}
+
+#[test]
+fn the_paper_presets_are_valid_configs() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper");
+    let mut names = Vec::new();
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let config = shes::train::TrainConfig::from_file(&text, &path.display().to_string())
+            .unwrap_or_else(|e| panic!("{e}"));
+        config
+            .validate()
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        assert_eq!(
+            (config.policies, config.episodes, config.episode_steps),
+            (256, 5, 500)
+        );
+        names.push(path.file_name().unwrap().to_string_lossy().into_owned());
+    }
+    names.sort();
+    assert_eq!(
+        names,
+        [
+            "flagrun-es.toml",
+            "ses-gather.toml",
+            "ses-maze.toml",
+            "shes-gather-onehot.toml",
+            "shes-gather.toml",
+            "shes-maze.toml"
+        ]
+    );
+}

@@ -74,7 +74,7 @@ pub struct AntGather {
 
 impl AntGather {
     pub fn new(scene: GatherScene, robot: RobotModel, physics: PhysicsConfig) -> AntGather {
-        let walls = scene.walls();
+        let walls = scene.arena.walls();
         let wall_shapes = walls
             .iter()
             .map(|w| {
@@ -175,6 +175,10 @@ impl Env for AntGather {
 
     fn action_size(&self) -> usize {
         self.body.num_controls()
+    }
+
+    fn robot_obs(&self) -> std::ops::Range<usize> {
+        0..self.body.obs_size()
     }
 
     fn torso_pose(&self) -> ([f64; 3], f64) {

@@ -113,6 +113,10 @@ impl Env for AntMaze {
         self.body.num_controls()
     }
 
+    fn robot_obs(&self) -> std::ops::Range<usize> {
+        0..self.body.obs_size()
+    }
+
     fn torso_pose(&self) -> ([f64; 3], f64) {
         self.body.torso()
     }

@@ -3,6 +3,8 @@
 //!
 //! - [`maze::AntMaze`]: reach a target in the U-maze.
 //! - [`gather::AntGather`]: eat apples, avoid bombs.
+//! - [`flagrun::AntFlagrun`]: walk to a flag that keeps moving (the
+//!   primitives' pre-training task).
 //! - [`TimeLimit`]: the episode limit (truncation, not termination), a
 //!   wrapper as lifecycle concerns are; [`make`] builds a scene's env with
 //!   its limit.
@@ -13,8 +15,12 @@
 //! an episode depends only on its seed and actions.
 
 pub mod body;
+pub mod flagrun;
 pub mod gather;
+pub mod goal;
 pub mod maze;
+
+use std::ops::Range;
 
 use crate::physics::PhysicsConfig;
 use crate::robot::RobotModel;
@@ -43,6 +49,13 @@ pub struct Info {
     /// episode (0 at reset), as the authors score an evaluation episode: a
     /// bomb eaten after the peak does not lower it.
     pub best_total: i64,
+    /// Flagrun: flags walked towards, those reached (within 1 m), the sum
+    /// of the distances d_c they were placed at, and the sum of their
+    /// progress 1 − d/d_c (the current flag's up to now).
+    pub goals_set: u32,
+    pub goals_reached: u32,
+    pub goal_distance: f64,
+    pub goal_progress: f64,
 }
 
 /// One step's outcome; `obs` borrows the env's buffer.
@@ -61,6 +74,9 @@ pub struct Step<'a> {
 pub trait Env: Send {
     fn obs_size(&self) -> usize;
     fn action_size(&self) -> usize;
+    /// Where the robot's qpos and qvel lie in the observation (what a
+    /// primitive with `primitive_obs = robot` reads).
+    fn robot_obs(&self) -> Range<usize>;
     /// Starts an episode; everything random in it derives from `seed`.
     fn reset(&mut self, seed: u64) -> &[f32];
     /// Applies `action` (clamped to the actuators' ranges) for one env step.
@@ -94,6 +110,9 @@ impl<E: Env> Env for TimeLimit<E> {
     fn action_size(&self) -> usize {
         self.env.action_size()
     }
+    fn robot_obs(&self) -> Range<usize> {
+        self.env.robot_obs()
+    }
     fn reset(&mut self, seed: u64) -> &[f32] {
         self.t = 0;
         self.env.reset(seed)
@@ -114,7 +133,7 @@ impl<E: Env> Env for TimeLimit<E> {
 }
 
 /// Training (random targets) or the evaluation protocol (the maze's fixed
-/// target; Gather is the same in both).
+/// target; Gather and Flagrun are the same in both).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Mode {
     Training,
@@ -136,6 +155,10 @@ pub fn make(
         Scene::Gather(g) => Box::new(TimeLimit::new(
             gather::AntGather::new(g.clone(), robot.clone(), physics.clone()),
             g.episode_steps,
+        )),
+        Scene::Flagrun(f) => Box::new(TimeLimit::new(
+            flagrun::AntFlagrun::new(f.clone(), robot.clone(), physics.clone()),
+            f.episode_steps,
         )),
     }
 }

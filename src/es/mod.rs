@@ -25,4 +25,4 @@ pub mod task;
 
 pub use noise::NoiseTable;
 pub use strategy::{EsConfig, EsState, Metrics, Strategy};
-pub use task::{Episode, EpisodeContext, Task};
+pub use task::{Episode, EpisodeContext, Tally, Task};

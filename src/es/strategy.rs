@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use super::adam::{AdamConfig, AdamState};
 use super::noise::{self, NoiseTable, derive_seed};
 use super::shaping::centred_ranks;
-use super::task::{Rollout, Task, evaluate};
+use super::task::{Rollout, Tally, Task, evaluate};
 use crate::policy::ObsStats;
 
 /// S-ES hyper-parameters; defaults are the paper's (appendix A.2.2).
@@ -185,7 +185,22 @@ pub struct Metrics {
     pub fitness_min: f64,
     pub failed_rollouts: u64,
     pub grad_norm: f64,
+    /// ‖θ‖ after the update, and ‖Δθ‖ of the update.
     pub theta_norm: f64,
+    pub step_norm: f64,
+    /// The rollouts' diagnostics, summed.
+    pub tally: Tally,
+}
+
+/// ‖a‖ and ‖a − b‖ (in f64).
+pub fn norm_and_distance(a: &[f32], b: &[f32]) -> (f64, f64) {
+    let (mut norm, mut distance) = (0.0, 0.0);
+    for (&x, &y) in a.iter().zip(b) {
+        let (x, y) = (f64::from(x), f64::from(y));
+        norm += x * x;
+        distance += (x - y) * (x - y);
+    }
+    (norm.sqrt(), distance.sqrt())
 }
 
 /// Mean, max and min of the finite values (NaN for all three if none).
@@ -266,6 +281,11 @@ impl Strategy {
         next.failed_rollouts += failed;
 
         let (mean, max, min) = fitness_summary(&fitness);
+        let (theta_norm, step_norm) = norm_and_distance(&next.theta, &state.theta);
+        let mut tally = Tally::default();
+        for r in rollouts {
+            tally.add(&r.tally);
+        }
         let metrics = Metrics {
             generation: next.generation,
             env_steps: next.env_steps,
@@ -275,12 +295,9 @@ impl Strategy {
             fitness_min: min,
             failed_rollouts: failed,
             grad_norm,
-            theta_norm: next
-                .theta
-                .iter()
-                .map(|&t| f64::from(t) * f64::from(t))
-                .sum::<f64>()
-                .sqrt(),
+            theta_norm,
+            step_norm,
+            tally,
         };
         (next, metrics)
     }

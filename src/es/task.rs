@@ -33,6 +33,66 @@ pub struct Episode {
     pub ret: f64,
     /// Env steps taken.
     pub steps: u64,
+    /// What else it did, for the generation's diagnostics.
+    pub tally: Tally,
+}
+
+/// What episodes did besides their return, summed over a generation for
+/// its diagnostics (rates and means come from the sums). Fields a task does
+/// not know stay 0.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Tally {
+    /// Episodes counted (the rollout counts them; an episode's own is 0).
+    pub episodes: u64,
+    /// Episodes the env ended before their time limit (falls).
+    pub terminated: u64,
+    /// Goals (flags, controller goals) set and reached, and the sums of the
+    /// distance each was set at and of its progress 1 − d/d_c.
+    pub goals_set: u64,
+    pub goals_reached: u64,
+    pub goal_distance_sum: f64,
+    pub goal_progress_sum: f64,
+    /// Controller outputs, and those with |tanh| > 0.99.
+    pub controller_outputs: u64,
+    pub controller_saturated: u64,
+}
+
+impl Tally {
+    pub fn add(&mut self, other: &Tally) {
+        self.episodes += other.episodes;
+        self.terminated += other.terminated;
+        self.goals_set += other.goals_set;
+        self.goals_reached += other.goals_reached;
+        self.goal_distance_sum += other.goal_distance_sum;
+        self.goal_progress_sum += other.goal_progress_sum;
+        self.controller_outputs += other.controller_outputs;
+        self.controller_saturated += other.controller_saturated;
+    }
+
+    /// `part / whole`, `None` when nothing was counted.
+    fn ratio(part: f64, whole: u64) -> Option<f64> {
+        (whole > 0).then(|| part / whole as f64)
+    }
+
+    pub fn termination_rate(&self) -> Option<f64> {
+        Self::ratio(self.terminated as f64, self.episodes)
+    }
+
+    pub fn goal_reach_rate(&self) -> Option<f64> {
+        Self::ratio(self.goals_reached as f64, self.goals_set)
+    }
+
+    pub fn mean_goal_distance(&self) -> Option<f64> {
+        Self::ratio(self.goal_distance_sum, self.goals_set)
+    }
+
+    pub fn mean_goal_progress(&self) -> Option<f64> {
+        Self::ratio(self.goal_progress_sum, self.goals_set)
+    }
+
+    pub fn controller_saturation(&self) -> Option<f64> {
+        Self::ratio(self.controller_saturated as f64, self.controller_outputs)
+    }
 }
 
 /// Why an episode could not finish (a physics blow-up, say): the rollout
@@ -67,6 +127,8 @@ pub struct Rollout {
     pub fitness: f64,
     pub steps: u64,
     pub failed: bool,
+    /// Its episodes' diagnostics (those that finished).
+    pub tally: Tally,
     /// The observations it saw, when it was chosen to contribute.
     pub obs: Option<ObsStats>,
 }
@@ -114,6 +176,7 @@ impl Generation<'_> {
         let mut total = 0.0;
         let mut steps = 0;
         let mut failed = false;
+        let mut tally = Tally::default();
         for e in 0..config.episodes {
             let ctx = EpisodeContext {
                 seed: episode_seed(config.seed, state.generation, k as u64, e as u64),
@@ -123,6 +186,8 @@ impl Generation<'_> {
             match task.episode(params, &ctx, obs.as_mut()) {
                 Ok(ep) => {
                     steps += ep.steps;
+                    tally.add(&ep.tally);
+                    tally.episodes += 1;
                     if !ep.ret.is_finite() {
                         failed = true;
                         break;
@@ -144,6 +209,7 @@ impl Generation<'_> {
             },
             steps,
             failed,
+            tally,
             obs: if failed { None } else { obs },
         }
     }

@@ -10,14 +10,17 @@
 //!   points at the centre of sensor bin h, −π + (h + ½)·2π/d), the argmax
 //!   o_h sets the goal max(o_h·k, 1) m along its direction. The absolute
 //!   target then stays fixed until the next controller step.
-//! - **Primitive** (every step): input [goal encoding (3), env observation];
+//! - **Primitive** (every step): input [goal encoding (3), its part of the
+//!   env observation: all of it, or with `primitive_obs = robot` only the
+//!   robot's qpos and qvel ([`crate::env::Env::robot_obs`])];
 //!   `angle` (default, the authors'): sin θ, cos θ, d/1000 with θ the bearing
 //!   of the target minus the torso's yaw and d the distance to it after the
 //!   previous step (d_c, the distance when the goal was set, right after a
 //!   controller step); `angle_dc`: the same with d_c throughout (the earlier
 //!   default); `vector`: the unit vector to the target in the world frame
 //!   and d/1000. Output: the 8 torques (tanh × 30).
-//! - **Primitive reward** each step: 1 − d_t/d_c + (1 if d_t < 1 else 0).
+//! - **Primitive reward** each step: 1 − d_t/d_c + (1 if d_t < 1 else 0)
+//!   ([`crate::env::goal::walk_reward`], Flagrun's reward too).
 //!
 //! [`run_episode`] runs one episode of the hierarchy; [`shes`] co-evolves
 //! the two networks.
@@ -27,10 +30,12 @@ pub mod shes;
 use rand::{SeedableRng, rngs::Xoshiro256PlusPlus};
 use serde::{Deserialize, Serialize};
 
+use std::ops::Range;
+
+use crate::env::goal::{REACH_RADIUS, bearing_inputs, progress, walk_reward};
 use crate::env::{Env, distance_2d};
 use crate::policy::mlp::standard_normal;
 use crate::policy::{Init, Mlp, MlpScratch, ObsNorm, ObsStats};
-use crate::sensors::wrap_angle;
 
 /// Inputs the goal encoding adds in front of the env observation.
 pub const GOAL_INPUTS: usize = 3;
@@ -60,6 +65,21 @@ pub enum GoalEncoding {
     Vector,
 }
 
+/// Which part of the env observation the primitive reads after its goal
+/// inputs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PrimitiveObs {
+    /// The whole env observation (sensors, time, target too): the authors'
+    /// code without its `prim_specific_obs` option.
+    #[default]
+    Full,
+    /// Only the robot's qpos and qvel, as the authors' pre-trained runs
+    /// (`prim_specific_obs`): the same inputs as a Flagrun walker, so one
+    /// can seed the other.
+    Robot,
+}
+
 /// The hierarchy's shape and constants (configuration only).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Hierarchy {
@@ -73,6 +93,8 @@ pub struct Hierarchy {
     pub distance: f64,
     /// How both networks' first parameters are drawn.
     pub init: Init,
+    /// The part of the env observation the primitive reads.
+    pub primitive_obs: Range<usize>,
 }
 
 impl Hierarchy {
@@ -103,12 +125,27 @@ impl Hierarchy {
             interval,
             distance,
             init: Init::default(),
+            primitive_obs: 0..obs_size,
         }
     }
 
     /// The same hierarchy with its networks drawn by `init`.
     pub fn with_init(self, init: Init) -> Hierarchy {
         Hierarchy { init, ..self }
+    }
+
+    /// The same hierarchy with a primitive that reads only `part` of the
+    /// env observation (after its goal inputs).
+    pub fn with_primitive_obs(self, part: Range<usize>) -> Hierarchy {
+        assert!(
+            part.end <= self.controller.inputs(),
+            "inside the observation"
+        );
+        Hierarchy {
+            primitive: self.primitive.with_inputs(GOAL_INPUTS + part.len()),
+            primitive_obs: part,
+            ..self
+        }
     }
 
     /// The relative goal (world frame) from the controller's output, for a
@@ -148,17 +185,8 @@ impl Hierarchy {
         let (dx, dy) = (target[0] - torso[0], target[1] - torso[1]);
         let d_t = (dx * dx + dy * dy).sqrt();
         match self.encoding {
-            GoalEncoding::Angle | GoalEncoding::AngleDc => {
-                let theta = wrap_angle(libm::atan2(dy, dx) - yaw);
-                out[0] = libm::sin(theta) as f32;
-                out[1] = libm::cos(theta) as f32;
-                let d = if self.encoding == GoalEncoding::Angle {
-                    d_t
-                } else {
-                    d_c
-                };
-                out[2] = (d / 1000.0) as f32;
-            }
+            GoalEncoding::Angle => out.copy_from_slice(&bearing_inputs(torso, yaw, target, d_t)),
+            GoalEncoding::AngleDc => out.copy_from_slice(&bearing_inputs(torso, yaw, target, d_c)),
             GoalEncoding::Vector => {
                 let (ux, uy) = if d_t > 0.0 {
                     (dx / d_t, dy / d_t)
@@ -173,11 +201,6 @@ impl Hierarchy {
     }
 }
 
-/// The primitive's reward for being `d_t` from a target set `d_c` away.
-pub fn primitive_reward(d_t: f64, d_c: f64) -> f64 {
-    1.0 - d_t / d_c + if d_t < 1.0 { 1.0 } else { 0.0 }
-}
-
 /// One episode's totals.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct EpisodeOutcome {
@@ -188,11 +211,36 @@ pub struct EpisodeOutcome {
     pub steps: u64,
     /// The physics failed: the rollout ranks lowest.
     pub failed: bool,
+    /// The env ended the episode before its time limit (a fall).
+    pub terminated: bool,
     /// Goals the controller set, and those the torso came within 1 m of.
     pub goals_set: u32,
     pub goals_reached: u32,
+    /// Sums over the goals set: the distance d_c at which each was set, and
+    /// its progress 1 − d/d_c at its last step.
+    pub goal_distance_sum: f64,
+    pub goal_progress_sum: f64,
+    /// Controller outputs, and those saturated (|tanh| > 0.99).
+    pub controller_outputs: u32,
+    pub controller_saturated: u32,
     /// The last step's info (the evaluation score reads it).
     pub last: crate::env::Info,
+}
+
+impl EpisodeOutcome {
+    /// The episode's diagnostics.
+    pub fn tally(&self) -> crate::es::Tally {
+        crate::es::Tally {
+            episodes: 1,
+            terminated: u64::from(self.terminated),
+            goals_set: u64::from(self.goals_set),
+            goals_reached: u64::from(self.goals_reached),
+            goal_distance_sum: self.goal_distance_sum,
+            goal_progress_sum: self.goal_progress_sum,
+            controller_outputs: u64::from(self.controller_outputs),
+            controller_saturated: u64::from(self.controller_saturated),
+        }
+    }
 }
 
 /// Parameters, frozen statistics and scratch for running the hierarchy.
@@ -207,6 +255,7 @@ pub struct Policies<'a> {
 pub struct Scratch {
     controller: MlpScratch,
     primitive: MlpScratch,
+    env_obs: Vec<f32>,
     ctrl_in: Vec<f32>,
     ctrl_out: Vec<f32>,
     prim_raw: Vec<f32>,
@@ -220,6 +269,7 @@ impl Scratch {
         Scratch {
             controller: h.controller.scratch(),
             primitive: h.primitive.scratch(),
+            env_obs: vec![0.0; h.controller.inputs()],
             ctrl_in: vec![0.0; h.controller.inputs()],
             ctrl_out: vec![0.0; h.controller.outputs()],
             prim_raw: vec![0.0; h.primitive.inputs()],
@@ -252,6 +302,15 @@ pub enum Event {
 /// Receives an episode's [`Event`]s.
 pub type Watcher<'a> = &'a mut dyn FnMut(Event);
 
+/// The goal the controller set, as the episode follows it.
+struct Goal {
+    target: [f64; 2],
+    d_c: f64,
+    /// The distance after the last step.
+    d: f64,
+    reached: bool,
+}
+
 /// Runs one episode of the hierarchy in `env` from `seed`; `action_noise`
 /// is the standard deviation of the noise added to each torque.
 #[allow(clippy::too_many_arguments)]
@@ -267,12 +326,8 @@ pub fn run_episode(
 ) -> EpisodeOutcome {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(crate::es::noise::derive_seed(seed, 0xAC71));
     let mut out = EpisodeOutcome::default();
-    let mut target = [0.0; 2];
-    let mut d_c = 1.0;
-    let mut reached = false;
-    let obs_len = env.obs_size();
-    let obs = env.reset(seed);
-    scratch.prim_raw[GOAL_INPUTS..].copy_from_slice(obs);
+    let mut goal: Option<Goal> = None;
+    scratch.env_obs.copy_from_slice(env.reset(seed));
     let (mut torso3, mut yaw) = env.torso_pose();
     if let Some(w) = watcher.as_mut() {
         w(Event::Moved {
@@ -281,35 +336,24 @@ pub fn run_episode(
     }
     loop {
         let torso = [torso3[0], torso3[1]];
-        let env_obs = &scratch.prim_raw[GOAL_INPUTS..GOAL_INPUTS + obs_len];
         if out.steps.is_multiple_of(h.interval) {
-            if let Some(s) = sinks.as_mut() {
-                s.controller.push(env_obs);
+            if let Some(g) = &goal {
+                out.goal_progress_sum += progress(g.d, g.d_c);
             }
-            policies
-                .controller_norm
-                .apply(env_obs, &mut scratch.ctrl_in);
-            h.controller.forward(
-                policies.controller,
-                &scratch.ctrl_in,
-                &mut scratch.controller,
-                &mut scratch.ctrl_out,
-            );
-            let rel = h.goal(&scratch.ctrl_out, yaw);
-            target = [torso[0] + rel[0], torso[1] + rel[1]];
-            d_c = (rel[0] * rel[0] + rel[1] * rel[1]).sqrt();
-            out.goals_set += 1;
-            reached = false;
+            let next = set_goal(h, policies, scratch, &mut out, sinks.as_mut(), torso, yaw);
             if let Some(w) = watcher.as_mut() {
                 w(Event::Goal {
                     step: out.steps,
                     torso,
-                    target,
+                    target: next.target,
                 });
             }
+            goal = Some(next);
         }
-        let (goal_inputs, _) = scratch.prim_raw.split_at_mut(GOAL_INPUTS);
-        h.encode(torso, yaw, target, d_c, goal_inputs);
+        let g = goal.as_mut().expect("set at step 0");
+        let (goal_inputs, robot) = scratch.prim_raw.split_at_mut(GOAL_INPUTS);
+        h.encode(torso, yaw, g.target, g.d_c, goal_inputs);
+        robot.copy_from_slice(&scratch.env_obs[h.primitive_obs.clone()]);
         if let Some(s) = sinks.as_mut() {
             s.primitive.push(&scratch.prim_raw);
         }
@@ -345,18 +389,67 @@ pub fn run_episode(
                 torso: [torso3[0], torso3[1]],
             });
         }
-        let d_t = distance_2d([torso3[0], torso3[1]], target);
-        out.primitive_return += primitive_reward(d_t, d_c);
-        if d_t < 1.0 && !reached {
-            reached = true;
+        g.d = distance_2d([torso3[0], torso3[1]], g.target);
+        out.primitive_return += walk_reward(g.d, g.d_c);
+        if g.d < REACH_RADIUS && !g.reached {
+            g.reached = true;
             out.goals_reached += 1;
         }
         if step.terminated || step.truncated {
+            out.terminated = step.terminated;
             break;
         }
-        scratch.prim_raw[GOAL_INPUTS..GOAL_INPUTS + obs_len].copy_from_slice(step.obs);
+        scratch.env_obs.copy_from_slice(step.obs);
+    }
+    if let Some(g) = &goal {
+        out.goal_progress_sum += progress(g.d, g.d_c);
     }
     out
+}
+
+/// A controller step: the goal it sets from the env observation in
+/// `scratch`, counted into `out`.
+fn set_goal(
+    h: &Hierarchy,
+    policies: &Policies,
+    scratch: &mut Scratch,
+    out: &mut EpisodeOutcome,
+    sinks: Option<&mut ObsSinks>,
+    torso: [f64; 2],
+    yaw: f64,
+) -> Goal {
+    if let Some(s) = sinks {
+        s.controller.push(&scratch.env_obs);
+    }
+    policies
+        .controller_norm
+        .apply(&scratch.env_obs, &mut scratch.ctrl_in);
+    h.controller.forward(
+        policies.controller,
+        &scratch.ctrl_in,
+        &mut scratch.controller,
+        &mut scratch.ctrl_out,
+    );
+    let scale = match h.kind {
+        ControllerKind::Direct => h.distance as f32,
+        ControllerKind::Onehot => 1.0,
+    };
+    out.controller_outputs += scratch.ctrl_out.len() as u32;
+    out.controller_saturated += scratch
+        .ctrl_out
+        .iter()
+        .filter(|o| o.abs() > 0.99 * scale)
+        .count() as u32;
+    let rel = h.goal(&scratch.ctrl_out, yaw);
+    let d_c = (rel[0] * rel[0] + rel[1] * rel[1]).sqrt();
+    out.goals_set += 1;
+    out.goal_distance_sum += d_c;
+    Goal {
+        target: [torso[0] + rel[0], torso[1] + rel[1]],
+        d_c,
+        d: d_c,
+        reached: false,
+    }
 }
 
 #[cfg(test)]
@@ -420,13 +513,5 @@ mod tests {
         let v = hierarchy(ControllerKind::Direct, GoalEncoding::Vector);
         v.encode([1.0, 1.0], 0.7, [4.0, 5.0], 9.0, &mut out);
         assert_eq!(out, [0.6, 0.8, 0.005]);
-    }
-
-    #[test]
-    fn primitive_reward_terms() {
-        assert_eq!(primitive_reward(5.0, 5.0), 0.0);
-        assert_eq!(primitive_reward(2.5, 5.0), 0.5);
-        assert_eq!(primitive_reward(0.5, 5.0), 1.9);
-        assert_eq!(primitive_reward(10.0, 5.0), -1.0);
     }
 }

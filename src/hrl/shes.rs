@@ -22,9 +22,9 @@ use super::{EpisodeOutcome, Hierarchy, ObsSinks, Policies, Scratch, run_episode}
 use crate::env::Env;
 use crate::es::noise::{NoiseTable, derive_seed};
 use crate::es::shaping::centred_ranks;
-use crate::es::strategy::fitness_summary;
+use crate::es::strategy::{fitness_summary, norm_and_distance};
 use crate::es::task::{episode_seed, records_obs};
-use crate::es::{EsConfig, EsState, Strategy};
+use crate::es::{EsConfig, EsState, Strategy, Tally};
 use crate::policy::ObsStats;
 
 /// Both networks' states.
@@ -51,8 +51,8 @@ pub struct ShesRollout {
     pub primitive_fitness: f64,
     pub steps: u64,
     pub failed: bool,
-    pub goals_set: u32,
-    pub goals_reached: u32,
+    /// Its episodes' diagnostics.
+    pub tally: Tally,
     pub controller_obs: Option<ObsStats>,
     pub primitive_obs: Option<ObsStats>,
 }
@@ -68,16 +68,20 @@ pub struct ShesMetrics {
     pub primitive_fitness_mean: f64,
     pub primitive_fitness_max: f64,
     pub failed_rollouts: u64,
-    /// Goals reached (torso within 1 m) over goals set, in the generation's
-    /// rollouts.
-    pub goal_reach_rate: f64,
+    /// The rollouts' diagnostics, summed (goals reached: torso within 1 m).
+    pub tally: Tally,
+    /// ‖θ‖ after the update and ‖Δθ‖ of it: controller, primitive.
+    pub theta_norms: [f64; 2],
+    pub step_norms: [f64; 2],
 }
 
-/// The co-evolution: the hierarchy's shape, the ES settings shared by both
-/// networks, and how to make an env.
+/// The co-evolution: the hierarchy's shape, the ES settings of each
+/// network (the same but for the learning rate), and how to make an env.
 pub struct Shes<F> {
     pub hierarchy: Hierarchy,
     pub strategy: Strategy,
+    /// The primitive's settings; `None`: frozen (no updates, no statistics).
+    pub primitive_strategy: Option<Strategy>,
     pub make_env: F,
 }
 
@@ -95,8 +99,40 @@ impl<F: Fn() -> Box<dyn Env> + Sync> Shes<F> {
         }
         Ok(Shes {
             hierarchy,
+            primitive_strategy: Some(Strategy::new(config.clone())?),
             strategy: Strategy::new(config)?,
             make_env,
+        })
+    }
+
+    /// The same co-evolution with its own learning rate per network; a rate
+    /// of 0 freezes that network's parameters and statistics (the primitive
+    /// only: a frozen controller would make the hierarchy a fixed policy).
+    pub fn with_learning_rates(
+        self,
+        controller: f32,
+        primitive: f32,
+    ) -> Result<Self, crate::es::strategy::ConfigError> {
+        let with_lr = |lr: f32| {
+            Strategy::new(EsConfig {
+                lr,
+                ..self.strategy.config.clone()
+            })
+        };
+        let rename = |field: &'static str| {
+            move |e: crate::es::strategy::ConfigError| crate::es::strategy::ConfigError {
+                field,
+                message: e.message,
+            }
+        };
+        Ok(Shes {
+            strategy: with_lr(controller).map_err(rename("controller_lr"))?,
+            primitive_strategy: if primitive == 0.0 {
+                None
+            } else {
+                Some(with_lr(primitive).map_err(rename("primitive_lr"))?)
+            },
+            ..self
         })
     }
 
@@ -208,6 +244,7 @@ impl<F: Fn() -> Box<dyn Env> + Sync> Shes<F> {
         let mut ctrl_obs = record.then(|| ObsStats::zeros(self.hierarchy.controller.inputs()));
         let mut prim_obs = record.then(|| ObsStats::zeros(self.hierarchy.primitive.inputs()));
         let mut totals = EpisodeOutcome::default();
+        let mut tally = Tally::default();
         for e in 0..config.episodes {
             if cancel.load(Ordering::Relaxed) {
                 return None;
@@ -231,8 +268,7 @@ impl<F: Fn() -> Box<dyn Env> + Sync> Shes<F> {
                 None,
             );
             totals.steps += ep.steps;
-            totals.goals_set += ep.goals_set;
-            totals.goals_reached += ep.goals_reached;
+            tally.add(&ep.tally());
             if ep.failed || !ep.env_return.is_finite() || !ep.primitive_return.is_finite() {
                 totals.failed = true;
                 break;
@@ -254,8 +290,7 @@ impl<F: Fn() -> Box<dyn Env> + Sync> Shes<F> {
             },
             steps: totals.steps,
             failed: totals.failed,
-            goals_set: totals.goals_set,
-            goals_reached: totals.goals_reached,
+            tally,
             controller_obs: if totals.failed { None } else { ctrl_obs },
             primitive_obs: if totals.failed { None } else { prim_obs },
         })
@@ -285,13 +320,14 @@ impl<F: Fn() -> Box<dyn Env> + Sync> Shes<F> {
         let mut next = state.clone();
         self.strategy
             .apply_gradient(&mut next.controller, noise, &wc);
-        self.strategy
-            .apply_gradient(&mut next.primitive, noise, &wp);
+        if let Some(p) = &self.primitive_strategy {
+            p.apply_gradient(&mut next.primitive, noise, &wp);
+        }
         for r in rollouts {
             if let Some(o) = &r.controller_obs {
                 next.controller.obs.merge(o);
             }
-            if let Some(o) = &r.primitive_obs {
+            if let (Some(o), Some(_)) = (&r.primitive_obs, &self.primitive_strategy) {
                 next.primitive.obs.merge(o);
             }
         }
@@ -302,9 +338,12 @@ impl<F: Fn() -> Box<dyn Env> + Sync> Shes<F> {
             s.env_steps += steps;
             s.failed_rollouts += failed;
         }
-        let (goals_set, goals_reached) = rollouts.iter().fold((0u64, 0u64), |(s, r), x| {
-            (s + u64::from(x.goals_set), r + u64::from(x.goals_reached))
-        });
+        let mut tally = Tally::default();
+        for r in rollouts {
+            tally.add(&r.tally);
+        }
+        let (c_norm, c_step) = norm_and_distance(&next.controller.theta, &state.controller.theta);
+        let (p_norm, p_step) = norm_and_distance(&next.primitive.theta, &state.primitive.theta);
         let (c_mean, c_max, _) = fitness_summary(&fc);
         let (p_mean, p_max, _) = fitness_summary(&fp);
         let metrics = ShesMetrics {
@@ -316,11 +355,9 @@ impl<F: Fn() -> Box<dyn Env> + Sync> Shes<F> {
             primitive_fitness_mean: p_mean,
             primitive_fitness_max: p_max,
             failed_rollouts: failed,
-            goal_reach_rate: if goals_set == 0 {
-                0.0
-            } else {
-                goals_reached as f64 / goals_set as f64
-            },
+            tally,
+            theta_norms: [c_norm, p_norm],
+            step_norms: [c_step, p_step],
         };
         (next, metrics)
     }

@@ -57,6 +57,21 @@ impl Mlp {
         self.sizes[0]
     }
 
+    /// Layer sizes, input first and output last.
+    pub fn sizes(&self) -> &[usize] {
+        &self.sizes
+    }
+
+    /// The same network reading `inputs` inputs.
+    pub fn with_inputs(&self, inputs: usize) -> Mlp {
+        let mut sizes = self.sizes.clone();
+        sizes[0] = inputs;
+        Mlp {
+            sizes,
+            output_scale: self.output_scale,
+        }
+    }
+
     pub fn outputs(&self) -> usize {
         *self.sizes.last().expect("an MLP has an output layer")
     }

@@ -9,7 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::es::EsConfig;
-use crate::hrl::{ControllerKind, GoalEncoding};
+use crate::hrl::{ControllerKind, GoalEncoding, PrimitiveObs};
 use crate::policy::Init;
 
 /// What is trained.
@@ -34,6 +34,16 @@ pub struct TrainConfig {
     /// Directions of the one-hot controller; 0: the scene's sensor bins
     /// (Gather) or 8 (Maze).
     pub onehot_directions: usize,
+    /// What the primitive reads after its goal inputs: `full` (the whole
+    /// env observation) or `robot` (the robot's qpos and qvel only, as the
+    /// authors' pre-trained runs; what `init_primitive` from a Flagrun
+    /// walker needs).
+    pub primitive_obs: PrimitiveObs,
+    /// A checkpoint whose primitive (a Flagrun ES walker, or a SHES run's
+    /// primitive) a new SHES run starts from, with its observation
+    /// statistics (`--init-primitive`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub init_primitive: Option<String>,
     /// Rollouts per generation.
     pub policies: usize,
     /// Episodes per rollout.
@@ -45,6 +55,12 @@ pub struct TrainConfig {
     pub seed: u64,
     pub sigma: f32,
     pub lr: f32,
+    /// SHES: each network's learning rate (default: `lr`); a primitive_lr
+    /// of 0 freezes the primitive, its statistics too.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub controller_lr: Option<f32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub primitive_lr: Option<f32>,
     pub beta1: f32,
     pub beta2: f32,
     pub adam_epsilon: f32,
@@ -77,6 +93,8 @@ impl Default for TrainConfig {
             controller: ControllerKind::Direct,
             goal_encoding: GoalEncoding::Angle,
             onehot_directions: 0,
+            primitive_obs: PrimitiveObs::default(),
+            init_primitive: None,
             policies: es.population,
             episodes: es.episodes,
             episode_steps: 500,
@@ -85,6 +103,8 @@ impl Default for TrainConfig {
             seed: 0,
             sigma: es.sigma,
             lr: es.lr,
+            controller_lr: None,
+            primitive_lr: None,
             beta1: es.beta1,
             beta2: es.beta2,
             adam_epsilon: es.adam_epsilon,
@@ -101,6 +121,10 @@ impl Default for TrainConfig {
         }
     }
 }
+
+/// Keys without a value by default (absent from a config that does not set
+/// them).
+const OPTIONAL_KEYS: [&str; 3] = ["controller_lr", "primitive_lr", "init_primitive"];
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -132,6 +156,14 @@ impl TrainConfig {
         }
     }
 
+    pub fn controller_lr(&self) -> f32 {
+        self.controller_lr.unwrap_or(self.lr)
+    }
+
+    pub fn primitive_lr(&self) -> f32 {
+        self.primitive_lr.unwrap_or(self.lr)
+    }
+
     /// Reads a config file (any subset of the keys).
     pub fn from_file(text: &str, file: &str) -> Result<TrainConfig, ConfigError> {
         toml::from_str(text).map_err(|e| ConfigError::File {
@@ -158,15 +190,13 @@ impl TrainConfig {
             message,
         };
         let mut table: toml::Table = toml::from_str(&self.to_toml()).expect("round trip");
-        if !table.contains_key(key) {
-            let mut keys: Vec<&String> = table.keys().collect();
+        if !table.contains_key(key) && !OPTIONAL_KEYS.contains(&key) {
+            let mut keys: Vec<&str> = table.keys().map(String::as_str).collect();
+            keys.extend(OPTIONAL_KEYS.iter().filter(|k| !table.contains_key(**k)));
             keys.sort();
             return Err(err(format!(
                 "unknown key; the keys are {}",
-                keys.iter()
-                    .map(|k| k.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                keys.join(", ")
             )));
         }
         let parsed = toml::from_str::<toml::Table>(&format!("v = {value}"))
@@ -212,6 +242,28 @@ impl TrainConfig {
         }
         if self.hidden.contains(&0) {
             return bad("hidden", "layer sizes must be at least 1");
+        }
+        if !(self.controller_lr().is_finite() && self.controller_lr() > 0.0) {
+            return bad("controller_lr", "must be a finite number > 0");
+        }
+        if !(self.primitive_lr().is_finite() && self.primitive_lr() >= 0.0) {
+            return bad(
+                "primitive_lr",
+                "must be a finite number >= 0 (0 freezes the primitive)",
+            );
+        }
+        if self.method == Method::Es {
+            for (key, given) in [
+                ("controller_lr", self.controller_lr.is_some()),
+                ("primitive_lr", self.primitive_lr.is_some()),
+            ] {
+                if given {
+                    return bad(key, "SHES only (the flat policy learns at lr)");
+                }
+            }
+        }
+        if self.method == Method::Es && self.init_primitive.is_some() {
+            return bad("init_primitive", "SHES only");
         }
         if self.eval_episodes == 0 && self.eval_every > 0 {
             return bad("eval_episodes", "must be at least 1 when evaluating");

@@ -11,9 +11,9 @@ use serde::Serialize;
 use super::config::{Method, TrainConfig};
 use crate::env::{self, Env, Mode};
 use crate::es::task::{Episode, EpisodeContext, EpisodeFailure, episode_seed, evaluate};
-use crate::es::{EsState, NoiseTable, Strategy, Task};
+use crate::es::{EsState, NoiseTable, Strategy, Tally, Task};
 use crate::hrl::shes::{Shes, ShesState};
-use crate::hrl::{Hierarchy, Policies, Scratch, run_episode};
+use crate::hrl::{Hierarchy, Policies, PrimitiveObs, Scratch, run_episode};
 use crate::physics::PhysicsConfig;
 use crate::policy::{Init, Mlp, ObsStats};
 use crate::robot::RobotModel;
@@ -33,18 +33,8 @@ pub struct Scenario {
 impl Scenario {
     /// The scene with the config's episode length.
     pub fn new(config: &TrainConfig, scene: Scene, robot: RobotModel) -> Scenario {
-        let scene = match scene {
-            Scene::Maze(mut m) => {
-                m.episode_steps = config.episode_steps;
-                Scene::Maze(m)
-            }
-            Scene::Gather(mut g) => {
-                g.episode_steps = config.episode_steps;
-                Scene::Gather(g)
-            }
-        };
         Scenario {
-            scene,
+            scene: scene.with_episode_steps(config.episode_steps),
             robot,
             physics: PhysicsConfig::default(),
         }
@@ -59,21 +49,32 @@ impl Scenario {
         Box::new(move || world.env(mode))
     }
 
-    /// An episode's evaluation score: Gather apples − bombs, Maze success.
+    /// An episode's evaluation score: Gather apples − bombs, Maze success,
+    /// Flagrun the share of its flags reached.
     pub fn score(&self, last: &env::Info) -> f64 {
         match self.scene {
             Scene::Gather(_) => f64::from(last.apples) - f64::from(last.bombs),
             Scene::Maze(_) => f64::from(u8::from(last.success)),
+            Scene::Flagrun(_) => f64::from(last.goals_reached) / f64::from(last.goals_set.max(1)),
+        }
+    }
+
+    /// What [`Scenario::score`] measures, in words.
+    pub fn score_meaning(&self) -> &'static str {
+        match self.scene {
+            Scene::Gather(_) => "apples - bombs",
+            Scene::Maze(_) => "success rate at the evaluation target",
+            Scene::Flagrun(_) => "share of flags reached",
         }
     }
 
     /// Gather: an episode's score as the authors' code reports it (Table 1),
-    /// the best running total of apples − bombs. `None` for Maze, whose
-    /// score is the same either way.
+    /// the best running total of apples − bombs. `None` for the others,
+    /// whose score is the same either way.
     pub fn score_best(&self, last: &env::Info) -> Option<f64> {
         match self.scene {
             Scene::Gather(_) => Some(last.best_total as f64),
-            Scene::Maze(_) => None,
+            Scene::Maze(_) | Scene::Flagrun(_) => None,
         }
     }
 }
@@ -109,48 +110,55 @@ impl Task for FlatTask {
             });
         }
         let mut env = (self.make_env)();
-        let (ret, steps, _, failed) = flat_episode(&self.policy, env.as_mut(), params, ctx, obs);
-        if failed {
+        let out = flat_episode(&self.policy, env.as_mut(), params, ctx, obs, None);
+        if out.failed {
             return Err(EpisodeFailure {
-                steps,
+                steps: out.steps,
                 reason: "physics failure".into(),
             });
         }
-        Ok(Episode { ret, steps })
+        Ok(Episode {
+            ret: out.ret,
+            steps: out.steps,
+            tally: out.tally(),
+        })
     }
 }
 
-/// One episode of a flat policy: (return, steps, last info, failed).
+/// One episode of a flat policy.
+struct FlatOutcome {
+    ret: f64,
+    steps: u64,
+    /// The last step's info, and how the episode ended.
+    last: env::Info,
+    failed: bool,
+    terminated: bool,
+}
+
+impl FlatOutcome {
+    /// Its diagnostics (goals: Flagrun's flags).
+    fn tally(&self) -> Tally {
+        Tally {
+            terminated: u64::from(self.terminated),
+            goals_set: u64::from(self.last.goals_set),
+            goals_reached: u64::from(self.last.goals_reached),
+            goal_distance_sum: self.last.goal_distance,
+            goal_progress_sum: self.last.goal_progress,
+            ..Tally::default()
+        }
+    }
+}
+
+/// Runs one episode of a flat policy; pushes its observations into `obs`
+/// and tells `moved` the torso at reset and after every step, when given.
 fn flat_episode(
     policy: &Mlp,
     env: &mut dyn Env,
     params: &[f32],
     ctx: &EpisodeContext,
-    obs: Option<&mut ObsStats>,
-) -> (f64, u64, env::Info, bool) {
-    flat_episode_inner(policy, env, params, ctx, obs, &mut |_| {})
-}
-
-/// As [`flat_episode`], telling `moved` the torso at reset and after every
-/// step.
-fn flat_episode_watched(
-    policy: &Mlp,
-    env: &mut dyn Env,
-    params: &[f32],
-    ctx: &EpisodeContext,
-    moved: &mut dyn FnMut([f64; 2]),
-) -> (f64, u64, env::Info, bool) {
-    flat_episode_inner(policy, env, params, ctx, None, moved)
-}
-
-fn flat_episode_inner(
-    policy: &Mlp,
-    env: &mut dyn Env,
-    params: &[f32],
-    ctx: &EpisodeContext,
     mut obs: Option<&mut ObsStats>,
-    moved: &mut dyn FnMut([f64; 2]),
-) -> (f64, u64, env::Info, bool) {
+    mut moved: Option<&mut dyn FnMut([f64; 2])>,
+) -> FlatOutcome {
     use rand::SeedableRng;
     let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(crate::es::noise::derive_seed(
         ctx.seed, 0xAC71,
@@ -159,10 +167,18 @@ fn flat_episode_inner(
     let mut input = vec![0.0f32; policy.inputs()];
     let mut raw = env.reset(ctx.seed).to_vec();
     let (start, _) = env.torso_pose();
-    moved([start[0], start[1]]);
+    if let Some(m) = moved.as_mut() {
+        m([start[0], start[1]]);
+    }
     let mut torques = vec![0.0f32; policy.outputs()];
     let mut action = vec![0.0f64; policy.outputs()];
-    let (mut ret, mut steps) = (0.0, 0);
+    let mut out = FlatOutcome {
+        ret: 0.0,
+        steps: 0,
+        last: env::Info::default(),
+        failed: false,
+        terminated: false,
+    };
     loop {
         if let Some(o) = obs.as_deref_mut() {
             o.push(&raw);
@@ -178,14 +194,19 @@ fn flat_episode_inner(
             *a = f64::from(t + noise);
         }
         let step = env.step(&action);
-        steps += 1;
-        moved([step.info.torso[0], step.info.torso[1]]);
-        if step.info.failed {
-            return (ret, steps, step.info, true);
+        out.steps += 1;
+        out.last = step.info;
+        if let Some(m) = moved.as_mut() {
+            m([step.info.torso[0], step.info.torso[1]]);
         }
-        ret += step.reward;
+        if step.info.failed {
+            out.failed = true;
+            return out;
+        }
+        out.ret += step.reward;
         if step.terminated || step.truncated {
-            return (ret, steps, step.info, false);
+            out.terminated = step.terminated;
+            return out;
         }
         raw.copy_from_slice(step.obs);
     }
@@ -228,7 +249,8 @@ impl LearnerState {
 }
 
 /// One generation's figures (one metrics.jsonl line, with the run's
-/// timing and evaluation added).
+/// timing and evaluation added). Rates and means are `None` where nothing
+/// was counted (no goals in a flat Maze run, say).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct GenerationMetrics {
     pub generation: u64,
@@ -243,15 +265,78 @@ pub struct GenerationMetrics {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub primitive_fitness_max: Option<f64>,
     pub failed_rollouts: u64,
+    /// Over the episodes that finished: their mean length, and the share
+    /// the env ended early (falls).
+    pub mean_episode_steps: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub termination_rate: Option<f64>,
+    /// Goals (SHES: the controller's; Flagrun: the flags) reached over goals
+    /// set, the mean distance d_c a goal was set at, and the mean progress
+    /// 1 − d/d_c at a goal's last step.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub goal_reach_rate: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mean_goal_distance: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mean_goal_progress: Option<f64>,
+    /// SHES: the share of controller outputs with |tanh| > 0.99.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub controller_saturation: Option<f64>,
+    /// ‖θ‖ after the update and ‖Δθ‖ of it (SHES: the controller's; ES: the
+    /// policy's), and the primitive's.
+    pub controller_theta_norm: f64,
+    pub controller_step_norm: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub primitive_theta_norm: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub primitive_step_norm: Option<f64>,
+}
+
+impl GenerationMetrics {
+    /// The diagnostics part from the generation's tally.
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        generation: u64,
+        env_steps: u64,
+        generation_env_steps: u64,
+        controller_fitness: (f64, f64),
+        primitive_fitness: Option<(f64, f64)>,
+        failed_rollouts: u64,
+        tally: &Tally,
+        norms: [(f64, f64); 2],
+        hierarchy: bool,
+    ) -> GenerationMetrics {
+        let finished_steps = generation_env_steps as f64 / tally.episodes.max(1) as f64;
+        GenerationMetrics {
+            generation,
+            env_steps,
+            generation_env_steps,
+            controller_fitness_mean: controller_fitness.0,
+            controller_fitness_max: controller_fitness.1,
+            primitive_fitness_mean: primitive_fitness.map(|f| f.0),
+            primitive_fitness_max: primitive_fitness.map(|f| f.1),
+            failed_rollouts,
+            mean_episode_steps: finished_steps,
+            termination_rate: tally.termination_rate(),
+            goal_reach_rate: tally.goal_reach_rate(),
+            mean_goal_distance: tally.mean_goal_distance(),
+            mean_goal_progress: tally.mean_goal_progress(),
+            controller_saturation: tally.controller_saturation(),
+            controller_theta_norm: norms[0].0,
+            controller_step_norm: norms[0].1,
+            primitive_theta_norm: hierarchy.then_some(norms[1].0),
+            primitive_step_norm: hierarchy.then_some(norms[1].1),
+        }
+    }
 }
 
 /// The evaluation protocol's result.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct EvalReport {
-    /// Mean episode score: Gather apples − bombs, Maze success rate.
+    /// Mean episode score ([`Scenario::score`]) and its standard deviation
+    /// over the episodes.
     pub score: f64,
+    pub score_std: f64,
     pub scores: Vec<f64>,
     /// Gather: the mean episode score as the authors report it (Table 1),
     /// the best running total of apples − bombs.
@@ -259,9 +344,23 @@ pub struct EvalReport {
     pub score_best: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub scores_best: Option<Vec<f64>>,
-    /// SHES: goals reached over goals set in these episodes.
+    /// SHES: the controller's goals; Flagrun: the flags. Goals reached over
+    /// goals set in these episodes, and the mean progress per goal
+    /// (1 − d at its last step / d when it was set).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub goal_reach_rate: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mean_progress: Option<f64>,
+    /// Episodes the env ended early (falls).
+    pub terminated: usize,
+}
+
+/// Mean and (population) standard deviation.
+fn mean_std(v: &[f64]) -> (f64, f64) {
+    let n = v.len().max(1) as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n;
+    (mean, var.sqrt())
 }
 
 impl Learner {
@@ -277,28 +376,11 @@ impl Learner {
         use crate::hrl::Event;
         match (self, state) {
             (Learner::Shes(shes), LearnerState::Shes(s)) => {
-                let (cn, pn) = (s.controller.obs.normaliser(), s.primitive.obs.normaliser());
-                let policies = Policies {
-                    controller: &s.controller.theta,
-                    primitive: &s.primitive.theta,
-                    controller_norm: &cn,
-                    primitive_norm: &pn,
-                };
-                let mut scratch = Scratch::new(&shes.hierarchy);
                 let mut watcher = |e: Event| match e {
                     Event::Goal { torso, target, .. } => record.goals.push((torso, target)),
                     Event::Moved { torso } => record.path.push(torso),
                 };
-                let out = run_episode(
-                    &shes.hierarchy,
-                    env,
-                    &policies,
-                    seed,
-                    0.0,
-                    &mut scratch,
-                    None,
-                    Some(&mut watcher),
-                );
+                let out = shes_episode(&shes.hierarchy, s, env, seed, Some(&mut watcher));
                 record.steps = out.steps;
                 record.total_reward = out.env_return;
             }
@@ -309,17 +391,10 @@ impl Learner {
                     obs_norm: &norm,
                     action_noise: 0.0,
                 };
-                let (start, _) = {
-                    env.reset(seed);
-                    env.torso_pose()
-                };
-                record.path.push([start[0], start[1]]);
-                let (ret, steps, _, _) =
-                    flat_episode_watched(&task.policy, env, &s.theta, &ctx, &mut |torso| {
-                        record.path.push(torso)
-                    });
-                record.steps = steps;
-                record.total_reward = ret;
+                let mut moved = |torso| record.path.push(torso);
+                let out = flat_episode(&task.policy, env, &s.theta, &ctx, None, Some(&mut moved));
+                record.steps = out.steps;
+                record.total_reward = out.ret;
             }
             _ => unreachable!("a learner and its own state"),
         }
@@ -343,7 +418,11 @@ impl Learner {
                 let directions = match (&world.scene, config.onehot_directions) {
                     (_, n) if n > 0 => n,
                     (Scene::Gather(g), _) => g.sensors.bins,
-                    (Scene::Maze(_), _) => 8,
+                    (Scene::Maze(_) | Scene::Flagrun(_), _) => 8,
+                };
+                let primitive_obs = match config.primitive_obs {
+                    PrimitiveObs::Robot => probe.robot_obs(),
+                    PrimitiveObs::Full => 0..obs,
                 };
                 let h = Hierarchy::new(
                     obs,
@@ -356,8 +435,11 @@ impl Learner {
                     config.controller_interval,
                     config.controller_distance,
                 )
-                .with_init(config.init);
-                Learner::Shes(Shes::new(h, config.es(), world.factory(Mode::Training))?)
+                .with_init(config.init)
+                .with_primitive_obs(primitive_obs);
+                let shes = Shes::new(h, config.es(), world.factory(Mode::Training))?
+                    .with_learning_rates(config.controller_lr(), config.primitive_lr())?;
+                Learner::Shes(shes)
             }
             Method::Es => Learner::Flat {
                 strategy: Strategy::new(config.es())?,
@@ -375,6 +457,18 @@ impl Learner {
         match self {
             Learner::Shes(s) => LearnerState::Shes(s.initial_state()),
             Learner::Flat { task, .. } => LearnerState::Flat(EsState::new(task, &config.es())),
+        }
+    }
+
+    /// (parameters, inputs) of the primitive network: the SHES primitive,
+    /// or the flat policy (a Flagrun walker seeds a primitive).
+    pub fn primitive_shape(&self) -> (usize, usize) {
+        match self {
+            Learner::Shes(s) => (
+                s.hierarchy.primitive.num_params(),
+                s.hierarchy.primitive.inputs(),
+            ),
+            Learner::Flat { task, .. } => (task.policy.num_params(), task.policy.inputs()),
         }
     }
 
@@ -435,17 +529,20 @@ impl Learner {
         match (self, state) {
             (Learner::Shes(shes), LearnerState::Shes(s)) => {
                 let (next, m) = shes.step(s, noise, cancel)?;
-                let metrics = GenerationMetrics {
-                    generation: m.generation,
-                    env_steps: m.env_steps,
-                    generation_env_steps: m.generation_env_steps,
-                    controller_fitness_mean: m.controller_fitness_mean,
-                    controller_fitness_max: m.controller_fitness_max,
-                    primitive_fitness_mean: Some(m.primitive_fitness_mean),
-                    primitive_fitness_max: Some(m.primitive_fitness_max),
-                    failed_rollouts: m.failed_rollouts,
-                    goal_reach_rate: Some(m.goal_reach_rate),
-                };
+                let metrics = GenerationMetrics::new(
+                    m.generation,
+                    m.env_steps,
+                    m.generation_env_steps,
+                    (m.controller_fitness_mean, m.controller_fitness_max),
+                    Some((m.primitive_fitness_mean, m.primitive_fitness_max)),
+                    m.failed_rollouts,
+                    &m.tally,
+                    [
+                        (m.theta_norms[0], m.step_norms[0]),
+                        (m.theta_norms[1], m.step_norms[1]),
+                    ],
+                    true,
+                );
                 Some((LearnerState::Shes(next), metrics))
             }
             (Learner::Flat { strategy, task }, LearnerState::Flat(s)) => {
@@ -455,17 +552,17 @@ impl Learner {
                     return None;
                 }
                 let (next, m) = strategy.tell(s, noise, &indices, &rollouts);
-                let metrics = GenerationMetrics {
-                    generation: m.generation,
-                    env_steps: m.env_steps,
-                    generation_env_steps: m.generation_env_steps,
-                    controller_fitness_mean: m.fitness_mean,
-                    controller_fitness_max: m.fitness_max,
-                    primitive_fitness_mean: None,
-                    primitive_fitness_max: None,
-                    failed_rollouts: m.failed_rollouts,
-                    goal_reach_rate: None,
-                };
+                let metrics = GenerationMetrics::new(
+                    m.generation,
+                    m.env_steps,
+                    m.generation_env_steps,
+                    (m.fitness_mean, m.fitness_max),
+                    None,
+                    m.failed_rollouts,
+                    &m.tally,
+                    [(m.theta_norm, m.step_norm), (0.0, 0.0)],
+                    false,
+                );
                 Some((LearnerState::Flat(next), metrics))
             }
             _ => unreachable!("a learner and its own state"),
@@ -483,77 +580,68 @@ impl Learner {
         seed: u64,
     ) -> EvalReport {
         let eval_seed = |e: usize| episode_seed(seed, u64::MAX, 0, e as u64);
-        // (score, score_best, goals set, goals reached) per episode.
-        let results: Vec<(f64, Option<f64>, u32, u32)> = match (self, state) {
-            (Learner::Shes(shes), LearnerState::Shes(s)) => {
-                let (cn, pn) = (s.controller.obs.normaliser(), s.primitive.obs.normaliser());
-                (0..episodes)
-                    .into_par_iter()
-                    .map(|e| {
-                        let mut env = world.env(Mode::Evaluation);
-                        let policies = Policies {
-                            controller: &s.controller.theta,
-                            primitive: &s.primitive.theta,
-                            controller_norm: &cn,
-                            primitive_norm: &pn,
-                        };
-                        let mut scratch = Scratch::new(&shes.hierarchy);
-                        let out = run_episode(
-                            &shes.hierarchy,
-                            env.as_mut(),
-                            &policies,
-                            eval_seed(e),
-                            0.0,
-                            &mut scratch,
-                            None,
-                            None,
-                        );
-                        (
-                            world.score(&out.last),
-                            world.score_best(&out.last),
-                            out.goals_set,
-                            out.goals_reached,
-                        )
-                    })
-                    .collect()
-            }
-            (Learner::Flat { task, .. }, LearnerState::Flat(s)) => {
-                let norm = s.obs.normaliser();
-                (0..episodes)
-                    .into_par_iter()
-                    .map(|e| {
-                        let mut env = world.env(Mode::Evaluation);
+        // (score, score_best, diagnostics) per episode.
+        let results: Vec<(f64, Option<f64>, Tally)> = (0..episodes)
+            .into_par_iter()
+            .map(|e| {
+                let mut env = world.env(Mode::Evaluation);
+                let (last, tally) = match (self, state) {
+                    (Learner::Shes(shes), LearnerState::Shes(s)) => {
+                        let out =
+                            shes_episode(&shes.hierarchy, s, env.as_mut(), eval_seed(e), None);
+                        (out.last, out.tally())
+                    }
+                    (Learner::Flat { task, .. }, LearnerState::Flat(s)) => {
+                        let norm = s.obs.normaliser();
                         let ctx = EpisodeContext {
                             seed: eval_seed(e),
                             obs_norm: &norm,
                             action_noise: 0.0,
                         };
-                        let (_, _, last, _) =
-                            flat_episode(&task.policy, env.as_mut(), &s.theta, &ctx, None);
-                        (world.score(&last), world.score_best(&last), 0, 0)
-                    })
-                    .collect()
-            }
-            _ => unreachable!("a learner and its own state"),
-        };
+                        let out =
+                            flat_episode(&task.policy, env.as_mut(), &s.theta, &ctx, None, None);
+                        (out.last, out.tally())
+                    }
+                    _ => unreachable!("a learner and its own state"),
+                };
+                (world.score(&last), world.score_best(&last), tally)
+            })
+            .collect();
         let scores: Vec<f64> = results.iter().map(|r| r.0).collect();
         let scores_best: Option<Vec<f64>> = results.iter().map(|r| r.1).collect();
-        let (set, reached) = results.iter().fold((0u64, 0u64), |(s, r), x| {
-            (s + u64::from(x.2), r + u64::from(x.3))
-        });
-        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+        let mut tally = Tally::default();
+        for r in &results {
+            tally.add(&r.2);
+        }
+        let (score, score_std) = mean_std(&scores);
         EvalReport {
-            score: mean(&scores),
+            score,
+            score_std,
             scores,
-            score_best: scores_best.as_deref().map(mean),
+            score_best: scores_best.as_deref().map(|v| mean_std(v).0),
             scores_best,
-            goal_reach_rate: matches!(self, Learner::Shes(_)).then(|| {
-                if set == 0 {
-                    0.0
-                } else {
-                    reached as f64 / set as f64
-                }
-            }),
+            goal_reach_rate: tally.goal_reach_rate(),
+            mean_progress: tally.mean_goal_progress(),
+            terminated: tally.terminated as usize,
         }
     }
+}
+
+/// One episode of the unperturbed hierarchy, no action noise.
+fn shes_episode(
+    h: &Hierarchy,
+    s: &ShesState,
+    env: &mut dyn Env,
+    seed: u64,
+    watcher: Option<crate::hrl::Watcher>,
+) -> crate::hrl::EpisodeOutcome {
+    let (cn, pn) = (s.controller.obs.normaliser(), s.primitive.obs.normaliser());
+    let policies = Policies {
+        controller: &s.controller.theta,
+        primitive: &s.primitive.theta,
+        controller_norm: &cn,
+        primitive_norm: &pn,
+    };
+    let mut scratch = Scratch::new(h);
+    run_episode(h, env, &policies, seed, 0.0, &mut scratch, None, watcher)
 }

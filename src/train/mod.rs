@@ -14,6 +14,7 @@
 //! Ctrl-C stops the generation in flight, writes `latest.ckpt` of the last
 //! completed one and exits with 130; `--resume RUN` continues bit-identically.
 
+pub mod chart;
 pub mod config;
 pub mod learner;
 pub mod plot;
@@ -44,11 +45,16 @@ pub struct MetricsLine {
     pub env_steps_per_s: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub eval_score: Option<f64>,
+    /// Standard deviation of the evaluation's episode scores.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub eval_score_std: Option<f64>,
     /// The authors' score (Gather: best running total), see `EvalReport`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub eval_score_best: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub eval_goal_reach_rate: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub eval_mean_progress: Option<f64>,
 }
 
 /// How a training session ended.
@@ -69,11 +75,46 @@ pub struct Run {
     pub cancel: Arc<AtomicBool>,
 }
 
+/// `state` with its primitive (parameters and observation statistics;
+/// Adam starts afresh) taken from the checkpoint at `path`: a flat ES run's
+/// policy (a Flagrun walker) or a SHES run's primitive.
+fn with_primitive_from(
+    learner: &Learner,
+    state: LearnerState,
+    path: &Path,
+) -> Result<LearnerState> {
+    let LearnerState::Shes(mut shes) = state else {
+        bail!("init_primitive: only a SHES run has a primitive to seed");
+    };
+    let (_, states) = checkpoint::load(path)
+        .with_context(|| format!("init_primitive: cannot load {}", path.display()))?;
+    let Some(source) = (match states.len() {
+        1 => states.into_iter().next(),
+        2 => states.into_iter().nth(1),
+        _ => None,
+    }) else {
+        bail!("{}: neither an ES nor a SHES checkpoint", path.display());
+    };
+    let have = (source.theta.len(), source.obs.dim());
+    let want = learner.primitive_shape();
+    if have != want {
+        bail!(
+            "{}: its primitive has (parameters, inputs) {have:?}, this run's primitive {want:?} \
+             (hidden, primitive_obs and the scene must give the same shape)",
+            path.display()
+        );
+    }
+    shes.primitive.theta = source.theta;
+    shes.primitive.obs = source.obs;
+    Ok(LearnerState::Shes(shes))
+}
+
 /// The scene file text for `--scene` (a built-in name or a path).
 fn scene_text(name_or_path: &str) -> Result<String> {
     Ok(match name_or_path {
         "maze" => crate::scene::MAZE_TOML.to_string(),
         "gather" => crate::scene::GATHER_TOML.to_string(),
+        "flagrun" => crate::scene::FLAGRUN_TOML.to_string(),
         path => std::fs::read_to_string(path)
             .with_context(|| format!("cannot read scene file {path}"))?,
     })
@@ -96,21 +137,30 @@ impl Run {
         }
         let text = scene_text(&config.scene)?;
         let scene = Scene::parse(&text, &config.scene)?;
+        let world = Scenario::new(&config, scene, robot);
+        let learner = Learner::new(&config, &world, cancel.clone())?;
+        let mut state = learner.initial_state(&config);
+        if let Some(path) = &config.init_primitive {
+            state = with_primitive_from(&learner, state, Path::new(path))?;
+        }
+        // Every check has passed: only now is anything written.
         std::fs::create_dir_all(dir.join("checkpoints"))
             .with_context(|| format!("cannot create {}", dir.display()))?;
         crate::fsutil::write_atomically(&dir.join("scene.toml"), text.as_bytes())?;
         crate::fsutil::write_atomically(&dir.join("config.toml"), config.to_toml().as_bytes())?;
-        let world = Scenario::new(&config, scene, robot);
-        let learner = Learner::new(&config, &world, cancel.clone())?;
-        let state = learner.initial_state(&config);
-        Ok(Run {
+        let run = Run {
             dir: dir.to_path_buf(),
             config,
             world,
             learner,
             state,
             cancel,
-        })
+        };
+        if run.config.init_primitive.is_some() {
+            // The seeded start, so that resuming never needs the seed file.
+            run.checkpoint()?;
+        }
+        Ok(run)
     }
 
     /// The run in `dir`, at its latest checkpoint (or its start if it has
@@ -130,7 +180,10 @@ impl Run {
         let latest = dir.join("checkpoints/latest.ckpt");
         let state = if latest.exists() {
             let (saved_config, states) = checkpoint::load(&latest)?;
-            if saved_config != config.to_toml() {
+            // Compared as settings, not text: a key added since the run
+            // began takes its default on both sides.
+            let saved = TrainConfig::from_file(&saved_config, &latest.display().to_string())?;
+            if saved != config {
                 bail!(
                     "{}: its config differs from {}",
                     latest.display(),
@@ -242,6 +295,8 @@ impl Run {
                 env_steps_per_s: m.generation_env_steps as f64 / wall_s,
                 wall_s,
                 eval_score: eval.as_ref().map(|e| e.score),
+                eval_score_std: eval.as_ref().map(|e| e.score_std),
+                eval_mean_progress: eval.as_ref().and_then(|e| e.mean_progress),
                 eval_score_best: eval.as_ref().and_then(|e| e.score_best),
                 eval_goal_reach_rate: eval.as_ref().and_then(|e| e.goal_reach_rate),
                 generation: m,
