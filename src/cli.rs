@@ -186,7 +186,9 @@ struct TrainArgs {
     /// policy, or a SHES run's primitive), with its observation statistics.
     #[arg(long, value_name = "CKPT")]
     init_primitive: Option<PathBuf>,
-    /// Generation to train up to (a total; with --resume, the total to reach).
+    /// Generation to train up to (a total; with --resume, the total to
+    /// reach). 0 on a new run writes its untrained start as
+    /// checkpoints/latest.ckpt (to evaluate or draw a baseline).
     #[arg(long, default_value_t = DEFAULT_GENERATIONS)]
     generations: u64,
     /// Worker threads [default: all cores].

@@ -568,3 +568,40 @@ fn the_paper_presets_are_valid_configs() {
         ]
     );
 }
+
+#[test]
+fn generations_zero_writes_the_untrained_start() {
+    let dir = temp_dir("zero");
+    let run = dir.join("run");
+    let out = train(
+        &[
+            &["--generations", "0", "--method", "es", "--scene", "flagrun"],
+            TINY,
+        ]
+        .concat(),
+        &run,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(run.join("learning_curve.svg").exists());
+    let out = shes()
+        .args(["eval", "--json", "--episodes", "2", "--checkpoint"])
+        .arg(run.join("checkpoints/latest.ckpt"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["generation"], 0);
+    // Flagrun's evaluation reports flags reached and progress per flag.
+    assert!(
+        v["goal_reach_rate"].is_f64() && v["mean_progress"].is_f64(),
+        "{v}"
+    );
+}

@@ -256,6 +256,17 @@ impl Run {
         self.trim_metrics()?;
         let start_generation = self.state.generation();
         if start_generation >= generations {
+            if !self.dir.join("checkpoints/latest.ckpt").exists() {
+                // `--generations 0` on a new run: its untrained start, to
+                // evaluate or draw (and an empty metrics file to plot).
+                self.checkpoint()?;
+                std::fs::OpenOptions::new()
+                    .create(true)
+                    .append(true)
+                    .open(self.dir.join("metrics.jsonl"))
+                    .context("cannot create metrics.jsonl")?;
+                plot::write(&self.dir)?;
+            }
             if !quiet {
                 eprintln!(
                     "{}: already at generation {start_generation} (asked for {generations})",
