@@ -1,8 +1,8 @@
 //! Throughput measurements behind `shes bench`.
 //!
 //! Figures are medians over several runs on one thread, so that a noisy
-//! shared machine moves them little; the criterion bench in
-//! `benches/physics.rs` measures the same step.
+//! shared machine moves them little; `benches/physics.rs` (`cargo bench`,
+//! a plain harness) measures the same step.
 
 use std::time::Instant;
 
@@ -80,6 +80,39 @@ pub fn median(values: &[f64]) -> f64 {
     } else {
         (v[n / 2 - 1] + v[n / 2]) / 2.0
     }
+}
+
+/// The `cargo bench` harness (no criterion: it builds C): times `f` in
+/// `samples` samples of enough calls to take about 50 ms each, after a
+/// warm-up, and prints the median, minimum and maximum time per call.
+pub fn time_per_call(name: &str, samples: usize, mut f: impl FnMut()) -> f64 {
+    let start = Instant::now();
+    let mut calls = 0u64;
+    while start.elapsed().as_secs_f64() < 0.05 || calls == 0 {
+        f();
+        calls += 1;
+    }
+    let per_sample = calls.max(1);
+    let times: Vec<f64> = (0..samples.max(1))
+        .map(|_| {
+            let t = Instant::now();
+            for _ in 0..per_sample {
+                f();
+            }
+            t.elapsed().as_secs_f64() / per_sample as f64
+        })
+        .collect();
+    let lo = times.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = times.iter().copied().fold(0.0, f64::max);
+    let m = median(&times);
+    println!(
+        "{name:<40} {:>12.3} µs/call (median of {}; {:.3}-{:.3})",
+        m * 1e6,
+        times.len(),
+        lo * 1e6,
+        hi * 1e6
+    );
+    m
 }
 
 /// Runs the physics bench: `runs` runs of `steps` env steps each.
