@@ -12,7 +12,7 @@ use crate::env::Mode;
 use crate::es::checkpoint;
 use crate::hrl::ControllerKind;
 use crate::physics::{Base, PhysicsConfig};
-use crate::robot::RobotModel;
+use crate::robot::{RobotFiles, RobotModel};
 use crate::scene::Scene;
 use crate::train::{Learner, LearnerState, Method, Outcome, Run, Scenario, TrainConfig};
 use crate::{bench, render, trace};
@@ -45,11 +45,21 @@ struct RobotArgs {
 }
 
 impl RobotArgs {
-    fn load(&self) -> Result<RobotModel> {
+    /// The files given, if any.
+    fn given(&self) -> Result<Option<RobotFiles>> {
         Ok(match (&self.robot_urdf, &self.robot_params) {
-            (Some(u), Some(p)) => RobotModel::load(u, p)?,
-            _ => RobotModel::ant()?,
+            (Some(u), Some(p)) => Some(RobotFiles::read(u, p)?),
+            _ => None,
         })
+    }
+
+    /// The robot given, or the built-in Ant.
+    fn files(&self) -> Result<RobotFiles> {
+        Ok(self.given()?.unwrap_or_else(RobotFiles::ant))
+    }
+
+    fn load(&self) -> Result<RobotModel> {
+        Ok(self.files()?.model()?)
     }
 }
 
@@ -259,20 +269,27 @@ fn read_controls(path: &Path, model: &RobotModel) -> Result<Vec<Vec<f64>>> {
 /// scene (the run folder's scene.toml beside `checkpoints/`, else the config's).
 fn open_checkpoint(
     path: &Path,
-    robot: RobotModel,
+    robot: Option<RobotFiles>,
 ) -> Result<(TrainConfig, Scenario, Learner, LearnerState)> {
     let (config_text, states) = checkpoint::load(path)?;
     let config = TrainConfig::from_file(&config_text, &format!("{} (its config)", path.display()))?;
     config.validate()?;
-    let run_scene = path
+    // A checkpoint in a run folder's checkpoints/ uses the run's scene and
+    // robot files.
+    let run = path
         .parent()
         .and_then(Path::parent)
-        .map(|run| run.join("scene.toml"));
-    let scene = match run_scene.filter(|p| p.exists()) {
+        .filter(|run| run.join("config.toml").exists());
+    let run_scene = run.map(|r| r.join("scene.toml")).filter(|p| p.exists());
+    let scene = match run_scene {
         Some(p) => Scene::parse(&std::fs::read_to_string(&p)?, &p.display().to_string())?,
         None => Scene::load(&config.scene)?,
     };
-    let world = Scenario::new(&config, scene, robot);
+    let robot = match run {
+        Some(r) => crate::train::run_robot(r, robot.as_ref())?,
+        None => robot.unwrap_or_else(RobotFiles::ant),
+    };
+    let world = Scenario::new(&config, scene, robot.model()?);
     let learner = Learner::new(&config, &world, Arc::new(AtomicBool::new(false)))?;
     let state = learner
         .state_from(states)
@@ -296,7 +313,9 @@ fn train(args: TrainArgs) -> Result<()> {
         quiet,
         robot,
     } = args;
-    let robot = robot.load()?;
+    let robot = robot.given()?;
+    // Checked before a run folder is made.
+    let pool = pool(threads)?;
     let cancel = Arc::new(AtomicBool::new(false));
     {
         let cancel = cancel.clone();
@@ -328,7 +347,7 @@ fn train(args: TrainArgs) -> Result<()> {
                     changed.join(", ")
                 );
             }
-            Run::open(&dir, robot, cancel.clone())?
+            Run::open(&dir, robot.as_ref(), cancel.clone())?
         }
         None => {
             let mut config = match &config_file {
@@ -358,10 +377,14 @@ fn train(args: TrainArgs) -> Result<()> {
                 config.init_primitive = Some(p.display().to_string());
             }
             let dir = out.unwrap_or_else(|| crate::train::default_run_dir(&config));
-            Run::create(&dir, config, robot, cancel.clone())?
+            Run::create(
+                &dir,
+                config,
+                &robot.unwrap_or_else(RobotFiles::ant),
+                cancel.clone(),
+            )?
         }
     };
-    let pool = pool(threads)?;
     if !quiet {
         eprintln!(
             "run {}: {} on {}, {} policies x {} episodes x {} steps; building the noise table ({} values, {:.1} GB) on {} thread(s)",
@@ -412,7 +435,7 @@ pub fn run() -> Result<()> {
             robot,
         } => {
             anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
-            let (config, world, learner, state) = open_checkpoint(&checkpoint, robot.load()?)?;
+            let (config, world, learner, state) = open_checkpoint(&checkpoint, robot.given()?)?;
             let report = pool(threads)?.install(|| {
                 learner.evaluate(&world, &state, episodes, seed.unwrap_or(config.seed))
             });
@@ -506,7 +529,6 @@ pub fn run() -> Result<()> {
             out,
             robot,
         } => {
-            let model = robot.load()?;
             let mode = if training {
                 Mode::Training
             } else {
@@ -514,13 +536,20 @@ pub fn run() -> Result<()> {
             };
             let record = match checkpoint {
                 Some(path) => {
-                    let (_, world, learner, state) = open_checkpoint(&path, model)?;
-                    let scene = match scene {
-                        Some(s) => Scene::load(&s)?,
-                        None => world.scene.clone(),
-                    };
+                    let (config, mut world, mut learner, mut state) =
+                        open_checkpoint(&path, robot.given()?)?;
+                    if let Some(s) = scene {
+                        // Another scene: its networks must fit the checkpoint's.
+                        world = Scenario::new(&config, Scene::load(&s)?, world.robot);
+                        learner = Learner::new(&config, &world, Arc::new(AtomicBool::new(false)))?;
+                        state = learner
+                            .state_from(state.es_states().into_iter().cloned().collect())
+                            .map_err(|m| {
+                                anyhow::anyhow!("{} does not fit --scene {s}: {m}", path.display())
+                            })?;
+                    }
                     render::record_episode(
-                        &scene,
+                        &world.scene,
                         &world.robot,
                         &world.physics,
                         seed,
@@ -529,6 +558,7 @@ pub fn run() -> Result<()> {
                     )
                 }
                 None => {
+                    let model = robot.load()?;
                     let scene = Scene::load(scene.as_deref().unwrap_or("gather"))?;
                     let rows = match controls {
                         Some(path) => read_controls(&path, &model)?,
@@ -557,7 +587,7 @@ pub fn run() -> Result<()> {
             semi_implicit_coriolis,
             robot,
         } => {
-            let runs = runs.max(1);
+            anyhow::ensure!(runs >= 1, "--runs must be at least 1");
             let wants = |w: BenchWhat| what == w || what == BenchWhat::All;
             let mut report = serde_json::Map::new();
             if wants(BenchWhat::Physics) {

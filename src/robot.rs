@@ -164,6 +164,51 @@ pub struct RobotModel {
     pub start_position: Vector3<f64>,
 }
 
+/// A robot's two files as text (what a run folder records of its robot).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotFiles {
+    pub urdf: String,
+    pub urdf_name: String,
+    pub params: String,
+    pub params_name: String,
+}
+
+impl RobotFiles {
+    /// The built-in Ant.
+    pub fn ant() -> RobotFiles {
+        RobotFiles {
+            urdf: ANT_URDF.into(),
+            urdf_name: "robots/ant.urdf".into(),
+            params: ANT_PARAMS.into(),
+            params_name: "robots/ant.toml".into(),
+        }
+    }
+
+    pub fn read(urdf: &Path, params: &Path) -> Result<RobotFiles, RobotError> {
+        let read = |p: &Path| {
+            std::fs::read_to_string(p).map_err(|source| RobotError::Io {
+                file: p.display().to_string(),
+                source,
+            })
+        };
+        Ok(RobotFiles {
+            urdf: read(urdf)?,
+            urdf_name: urdf.display().to_string(),
+            params: read(params)?,
+            params_name: params.display().to_string(),
+        })
+    }
+
+    /// Whether both files have the same contents as `other`'s.
+    pub fn same_robot(&self, other: &RobotFiles) -> bool {
+        self.urdf == other.urdf && self.params == other.params
+    }
+
+    pub fn model(&self) -> Result<RobotModel, RobotError> {
+        RobotModel::from_strs(&self.urdf, &self.urdf_name, &self.params, &self.params_name)
+    }
+}
+
 impl RobotModel {
     /// The reference Ant, from the files embedded in the binary.
     pub fn ant() -> Result<RobotModel, RobotError> {
@@ -172,18 +217,7 @@ impl RobotModel {
 
     /// Reads a URDF file and its parameters file.
     pub fn load(urdf: &Path, params: &Path) -> Result<RobotModel, RobotError> {
-        let read = |p: &Path| {
-            std::fs::read_to_string(p).map_err(|source| RobotError::Io {
-                file: p.display().to_string(),
-                source,
-            })
-        };
-        Self::from_strs(
-            &read(urdf)?,
-            &urdf.display().to_string(),
-            &read(params)?,
-            &params.display().to_string(),
-        )
+        RobotFiles::read(urdf, params)?.model()
     }
 
     /// Builds the model from the two files' contents; `*_name` name them in errors.

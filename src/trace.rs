@@ -20,6 +20,7 @@ use crate::robot::RobotModel;
 /// Parses a controls CSV; `name` is the file named in errors.
 pub fn parse_controls(text: &str, name: &str, width: usize) -> Result<Vec<Vec<f64>>> {
     let mut rows = Vec::new();
+    let mut first = true;
     for (line_no, line) in text.lines().enumerate() {
         let line = line.trim();
         if line.is_empty() || line.starts_with('#') {
@@ -27,12 +28,20 @@ pub fn parse_controls(text: &str, name: &str, width: usize) -> Result<Vec<Vec<f6
         }
         let fields: Vec<&str> = line.split(',').map(str::trim).collect();
         let parsed: Vec<Result<f64, _>> = fields.iter().map(|f| f.parse::<f64>()).collect();
-        if rows.is_empty() && parsed.iter().all(|p| p.is_err()) {
-            continue; // header
+        // Only the first line may be a header.
+        if std::mem::take(&mut first) && parsed.iter().all(|p| p.is_err()) {
+            continue;
         }
         if fields.len() != width {
+            let hint = if fields.len() == 1
+                && (line.contains(';') || line.contains(char::is_whitespace))
+            {
+                " (columns are separated by commas)"
+            } else {
+                ""
+            };
             bail!(
-                "{name}:{}: expected {width} controls, found {}",
+                "{name}:{}: expected {width} controls, found {}{hint}",
                 line_no + 1,
                 fields.len()
             );
@@ -50,6 +59,9 @@ pub fn parse_controls(text: &str, name: &str, width: usize) -> Result<Vec<Vec<f6
             }
         }
         rows.push(row);
+    }
+    if rows.is_empty() {
+        bail!("{name}: no rows of controls");
     }
     Ok(rows)
 }

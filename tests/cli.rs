@@ -132,6 +132,28 @@ fn bad_controls_name_the_file_and_line_and_write_nothing() {
     assert!(!result.status.success());
     assert!(String::from_utf8_lossy(&result.stderr).contains("expected 8 controls"));
 
+    // Another delimiter is an error, not rows of headers.
+    for (text, needle) in [
+        ("a;b;c;d;e;f;g;h\n0;0;0;0;0;0;0;0\n", "separated by commas"),
+        ("0 0 0 0 0 0 0 0\n0 0 0 0 0 0 0 0\n", "separated by commas"),
+        ("# only a comment\n", "no rows"),
+    ] {
+        std::fs::write(&controls, text).unwrap();
+        let result = shes()
+            .args(["trace", "--controls"])
+            .arg(&controls)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&result.stderr);
+        assert!(
+            !result.status.success() && err.contains(needle),
+            "{text}: {err}"
+        );
+        assert_eq!(std::fs::read_to_string(&out).unwrap(), "previous contents");
+    }
+
     let result = shes()
         .args(["trace", "--init-qpos", "0,0,1", "--controls"])
         .arg(data("settle.controls.csv"))

@@ -73,6 +73,8 @@ fn run_folder_holds_config_metrics_checkpoints_and_curve() {
     for f in [
         "config.toml",
         "scene.toml",
+        "robot.urdf",
+        "robot.toml",
         "metrics.jsonl",
         "learning_curve.svg",
         "checkpoints/latest.ckpt",
@@ -604,4 +606,82 @@ fn generations_zero_writes_the_untrained_start() {
         v["goal_reach_rate"].is_f64() && v["mean_progress"].is_f64(),
         "{v}"
     );
+}
+
+#[test]
+fn a_run_records_its_robot_and_refuses_another() {
+    let dir = temp_dir("robot");
+    let run = dir.join("run");
+    let out = train(
+        &[&["--generations", "1", "--scene", "maze"], TINY].concat(),
+        &run,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    assert_eq!(
+        std::fs::read_to_string(run.join("robot.toml")).unwrap(),
+        std::fs::read_to_string(root.join("robots/ant.toml")).unwrap()
+    );
+    // Other files are another robot (here they differ by a comment only).
+    let params = dir.join("other.toml");
+    let text = std::fs::read_to_string(root.join("robots/ant.toml")).unwrap();
+    std::fs::write(&params, format!("{text}\n# another robot\n")).unwrap();
+    let out = shes()
+        .args(["train", "--quiet", "--generations", "2", "--resume"])
+        .arg(&run)
+        .arg("--robot-urdf")
+        .arg(root.join("robots/ant.urdf"))
+        .arg("--robot-params")
+        .arg(&params)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains("robot.toml") && err.contains("other.toml"),
+        "{err}"
+    );
+    // The same files as recorded are fine, and so is giving none.
+    let out = shes()
+        .args(["train", "--quiet", "--generations", "2", "--resume"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn failed_starts_leave_no_run_folder() {
+    let dir = temp_dir("nofolder");
+    for (args, needle) in [
+        (vec!["--threads", "0"], "--threads"),
+        (vec!["--set", "noise_table_size=10"], "noise_table_size"),
+        (vec!["--set", "primitive_lr=-1"], "primitive_lr"),
+        (
+            vec!["--method", "es", "--set", "controller_lr=0.1"],
+            "controller_lr",
+        ),
+        (vec!["--init-primitive", "/no/such.ckpt"], "/no/such.ckpt"),
+    ] {
+        let run = dir.join("r");
+        let out = train(
+            &[&["--generations", "1"], TINY, args.as_slice()].concat(),
+            &run,
+        );
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && err.contains(needle),
+            "{args:?}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(!run.exists(), "{args:?} left a folder");
+    }
 }

@@ -413,7 +413,7 @@ impl Learner {
             .iter()
             .map(|a| a.ctrl_range[1].abs().max(a.ctrl_range[0].abs()))
             .fold(0.0, f64::max) as f32;
-        Ok(match config.method {
+        let learner = match config.method {
             Method::Shes => {
                 let directions = match (&world.scene, config.onehot_directions) {
                     (_, n) if n > 0 => n,
@@ -450,7 +450,25 @@ impl Learner {
                     cancel,
                 },
             },
-        })
+        };
+        let largest = match &learner {
+            Learner::Shes(s) => s
+                .hierarchy
+                .controller
+                .num_params()
+                .max(s.hierarchy.primitive.num_params()),
+            Learner::Flat { task, .. } => task.policy.num_params(),
+        };
+        if config.noise_table_size < largest {
+            return Err(crate::es::strategy::ConfigError {
+                field: "noise_table_size",
+                message: format!(
+                    "{} values cannot perturb a network of {largest} parameters",
+                    config.noise_table_size
+                ),
+            });
+        }
+        Ok(learner)
     }
 
     pub fn initial_state(&self, config: &TrainConfig) -> LearnerState {

@@ -4,6 +4,8 @@
 //! A run folder holds:
 //! - `config.toml`: the resolved [`TrainConfig`];
 //! - `scene.toml`: the scene file the run uses (resuming reads this copy);
+//! - `robot.urdf`, `robot.toml`: the robot's files (resuming, evaluating
+//!   and drawing use these; another robot given is an error);
 //! - `metrics.jsonl`: one JSON object per generation ([`MetricsLine`]);
 //! - `checkpoints/gen-NNNNNN.ckpt` every `checkpoint_every` generations and
 //!   at the end, `checkpoints/latest.ckpt` always the newest. A checkpoint's
@@ -32,7 +34,7 @@ pub use config::{Method, TrainConfig};
 pub use learner::{EvalReport, GenerationMetrics, Learner, LearnerState, Scenario};
 
 use crate::es::{NoiseTable, checkpoint};
-use crate::robot::RobotModel;
+use crate::robot::RobotFiles;
 use crate::scene::Scene;
 
 /// One line of `metrics.jsonl`.
@@ -73,6 +75,30 @@ pub struct Run {
     pub learner: Learner,
     pub state: LearnerState,
     pub cancel: Arc<AtomicBool>,
+}
+
+/// The robot of the run in `dir`: the files it recorded, or for a run made
+/// before runs recorded them, `given` or the built-in Ant. A `given` robot
+/// that differs from the recorded one is an error naming both.
+pub fn run_robot(dir: &Path, given: Option<&RobotFiles>) -> Result<RobotFiles> {
+    let (urdf, params) = (dir.join("robot.urdf"), dir.join("robot.toml"));
+    if !(urdf.exists() && params.exists()) {
+        return Ok(given.cloned().unwrap_or_else(RobotFiles::ant));
+    }
+    let recorded = RobotFiles::read(&urdf, &params)?;
+    if let Some(g) = given {
+        if !g.same_robot(&recorded) {
+            bail!(
+                "{} was trained with the robot of {} and {}, not that of {} and {}",
+                dir.display(),
+                urdf.display(),
+                params.display(),
+                g.urdf_name,
+                g.params_name
+            );
+        }
+    }
+    Ok(recorded)
 }
 
 /// `state` with its primitive (parameters and observation statistics;
@@ -125,7 +151,7 @@ impl Run {
     pub fn create(
         dir: &Path,
         config: TrainConfig,
-        robot: RobotModel,
+        robot: &RobotFiles,
         cancel: Arc<AtomicBool>,
     ) -> Result<Run> {
         config.validate()?;
@@ -137,7 +163,7 @@ impl Run {
         }
         let text = scene_text(&config.scene)?;
         let scene = Scene::parse(&text, &config.scene)?;
-        let world = Scenario::new(&config, scene, robot);
+        let world = Scenario::new(&config, scene, robot.model()?);
         let learner = Learner::new(&config, &world, cancel.clone())?;
         let mut state = learner.initial_state(&config);
         if let Some(path) = &config.init_primitive {
@@ -147,6 +173,8 @@ impl Run {
         std::fs::create_dir_all(dir.join("checkpoints"))
             .with_context(|| format!("cannot create {}", dir.display()))?;
         crate::fsutil::write_atomically(&dir.join("scene.toml"), text.as_bytes())?;
+        crate::fsutil::write_atomically(&dir.join("robot.urdf"), robot.urdf.as_bytes())?;
+        crate::fsutil::write_atomically(&dir.join("robot.toml"), robot.params.as_bytes())?;
         crate::fsutil::write_atomically(&dir.join("config.toml"), config.to_toml().as_bytes())?;
         let run = Run {
             dir: dir.to_path_buf(),
@@ -165,7 +193,7 @@ impl Run {
 
     /// The run in `dir`, at its latest checkpoint (or its start if it has
     /// none yet).
-    pub fn open(dir: &Path, robot: RobotModel, cancel: Arc<AtomicBool>) -> Result<Run> {
+    pub fn open(dir: &Path, robot: Option<&RobotFiles>, cancel: Arc<AtomicBool>) -> Result<Run> {
         let config_path = dir.join("config.toml");
         let text = std::fs::read_to_string(&config_path)
             .with_context(|| format!("{} is not a run folder (no config.toml)", dir.display()))?;
@@ -175,7 +203,7 @@ impl Run {
         let scene_text = std::fs::read_to_string(&scene_path)
             .with_context(|| format!("cannot read {}", scene_path.display()))?;
         let scene = Scene::parse(&scene_text, &scene_path.display().to_string())?;
-        let world = Scenario::new(&config, scene, robot);
+        let world = Scenario::new(&config, scene, run_robot(dir, robot)?.model()?);
         let learner = Learner::new(&config, &world, cancel.clone())?;
         let latest = dir.join("checkpoints/latest.ckpt");
         let state = if latest.exists() {
