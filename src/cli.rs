@@ -17,10 +17,30 @@ use crate::scene::Scene;
 use crate::train::{Learner, LearnerState, Method, Outcome, Run, Scenario, TrainConfig};
 use crate::{bench, render, trace};
 
-/// The error a Ctrl-C'd training run returns: `main` exits with 130.
+/// The error an interrupted training run returns: `main` exits with its
+/// code, 130 after Ctrl-C (SIGINT), 143 after SIGTERM (as shells report
+/// them), the last completed generation checkpointed.
 #[derive(Debug, thiserror::Error)]
 #[error("interrupted")]
-pub struct Interrupted;
+pub struct Interrupted {
+    pub exit_code: u8,
+}
+
+/// SIGINT (Ctrl-C) and SIGTERM (what cluster schedulers send before a
+/// kill) raise `cancel`: training stops after writing the last completed
+/// generation's checkpoint. SIGTERM raises `terminated` too; a second
+/// signal exits at once.
+fn stop_on_signals(cancel: &Arc<AtomicBool>, terminated: &Arc<AtomicBool>) -> Result<()> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    use signal_hook::flag;
+    for (signal, code) in [(SIGINT, 130), (SIGTERM, 143)] {
+        // Registered first, so it sees the flag as the previous signal left it.
+        flag::register_conditional_shutdown(signal, code, cancel.clone())?;
+        flag::register(signal, cancel.clone())?;
+    }
+    flag::register(SIGTERM, terminated.clone())?;
+    Ok(())
+}
 
 #[derive(Parser, Debug)]
 #[command(
@@ -72,15 +92,20 @@ enum Command {
     Train(TrainArgs),
     /// Evaluate a checkpoint with the paper's protocol (no action noise).
     Eval {
+        /// A checkpoint: RUN/checkpoints/latest.ckpt or gen-NNNNNN.ckpt.
         #[arg(long)]
         checkpoint: PathBuf,
+        /// Evaluation episodes.
         #[arg(long, default_value_t = 10)]
         episodes: usize,
         /// Seed of the evaluation episodes [default: the run's seed].
         #[arg(long)]
         seed: Option<u64>,
+        /// Print one JSON object (scores per episode, goal-reach rate, mean
+        /// progress, generation, env steps, scene).
         #[arg(long)]
         json: bool,
+        /// Worker threads [default: all cores]; the result is the same.
         #[arg(long)]
         threads: Option<usize>,
         #[command(flatten)]
@@ -204,6 +229,7 @@ struct TrainArgs {
     /// Worker threads [default: all cores].
     #[arg(long)]
     threads: Option<usize>,
+    /// The run's seed (initial parameters, noise indices, episodes) [default: 0].
     #[arg(long)]
     seed: Option<u64>,
     /// Run folder [default: runs/<scene>-<method>-<UTC time>].
@@ -317,15 +343,8 @@ fn train(args: TrainArgs) -> Result<()> {
     // Checked before a run folder is made.
     let pool = pool(threads)?;
     let cancel = Arc::new(AtomicBool::new(false));
-    {
-        let cancel = cancel.clone();
-        // A second Ctrl-C exits at once.
-        let _ = ctrlc::set_handler(move || {
-            if cancel.swap(true, Ordering::SeqCst) {
-                std::process::exit(130);
-            }
-        });
-    }
+    let terminated = Arc::new(AtomicBool::new(false));
+    stop_on_signals(&cancel, &terminated)?;
     let mut run = match resume {
         Some(dir) => {
             let changed: Vec<&str> = [
@@ -418,7 +437,14 @@ fn train(args: TrainArgs) -> Result<()> {
             }
             Ok(())
         }
-        Outcome::Interrupted => Err(Interrupted.into()),
+        Outcome::Interrupted => Err(Interrupted {
+            exit_code: if terminated.load(Ordering::SeqCst) {
+                143
+            } else {
+                130
+            },
+        }
+        .into()),
     }
 }
 
@@ -518,7 +544,11 @@ pub fn run() -> Result<()> {
             let base = if fixed_base { Base::Fixed } else { Base::Free };
             let trace_rows = trace::run(&model, &PhysicsConfig::default(), base, &qpos0, &rows)?;
             trace::write_csv(&out, model.nq(), model.nv(), &trace_rows)?;
-            eprintln!("wrote {} rows to {}", trace_rows.len(), out.display());
+            eprintln!(
+                "wrote {} to {}",
+                render::plural(trace_rows.len(), "row"),
+                out.display()
+            );
         }
         Command::Render {
             scene,

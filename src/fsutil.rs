@@ -34,3 +34,28 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_failed_write_keeps_the_old_file() {
+        let dir = std::env::temp_dir().join(format!("shes-fsutil-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("latest.ckpt");
+        write_atomically(&path, b"generation 3").unwrap();
+        // A folder where the temporary file must go makes the write fail
+        // (as a full disk would; permissions do not stop root).
+        let tmp = dir.join(format!(".latest.ckpt.tmp{}", std::process::id()));
+        std::fs::create_dir(&tmp).unwrap();
+        assert!(write_atomically(&path, b"generation 4").is_err());
+        assert_eq!(std::fs::read(&path).unwrap(), b"generation 3");
+        let states: Vec<&crate::es::EsState> = Vec::new();
+        let err = crate::es::checkpoint::save(&path, "", &states).unwrap_err();
+        assert!(err.to_string().contains("latest.ckpt"), "{err}");
+        assert_eq!(std::fs::read(&path).unwrap(), b"generation 3");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

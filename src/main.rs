@@ -1,10 +1,16 @@
 //! The `shes` command: a thin wrapper that prints the error chain and exits
-//! non-zero on failure (130 after a Ctrl-C'd training run).
+//! non-zero on failure (130 after a Ctrl-C'd training run, 143 after
+//! SIGTERM).
 
 fn main() -> std::process::ExitCode {
     match shes::cli::run() {
         Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(err) if err.is::<shes::cli::Interrupted>() => std::process::ExitCode::from(130),
+        Err(err) if err.is::<shes::cli::Interrupted>() => {
+            let code = err
+                .downcast_ref::<shes::cli::Interrupted>()
+                .map_or(130, |i| i.exit_code);
+            std::process::ExitCode::from(code)
+        }
         Err(err) => {
             eprintln!("error: {err:#}");
             std::process::ExitCode::FAILURE

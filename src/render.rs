@@ -78,8 +78,10 @@ pub fn record_episode(
                 .filter(|o| !o.apple && o.eaten_at.is_some())
                 .count();
             record.title = format!(
-                "Ant Gather, seed {seed}: {} steps, {apples} apples, {bombs} bombs",
-                record.steps
+                "Ant Gather, seed {seed}: {}, {}, {}",
+                plural(record.steps as usize, "step"),
+                plural(apples, "apple"),
+                plural(bombs, "bomb")
             );
         }
         Scene::Flagrun(f) => {
@@ -91,13 +93,22 @@ pub fn record_episode(
             record.targets = env.targets();
             record.target_radius = Some(crate::env::goal::REACH_RADIUS);
             record.title = format!(
-                "Ant Flagrun, seed {seed}: {} steps, {} flags",
-                record.steps,
-                record.targets.len()
+                "Ant Flagrun, seed {seed}: {}, {}",
+                plural(record.steps as usize, "step"),
+                plural(record.targets.len(), "flag")
             );
         }
     }
     record
+}
+
+/// "1 apple", "2 apples".
+pub fn plural(n: usize, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
 }
 
 /// A driver for [`record_episode`]: open-loop `controls`, one row per step,

@@ -31,11 +31,8 @@ pub const ANT_PARAMS: &str = include_str!("../robots/ant.toml");
 /// file and, where there is one, the element or field at fault.
 #[derive(Debug, thiserror::Error)]
 pub enum RobotError {
-    #[error("{file}: cannot read: {source}")]
-    Io {
-        file: String,
-        source: std::io::Error,
-    },
+    #[error("{file}: cannot read: {cause}")]
+    Io { file: String, cause: std::io::Error },
     #[error("{file}: not a valid URDF: {message}")]
     Urdf { file: String, message: String },
     #[error("{file}: {message}")]
@@ -186,9 +183,9 @@ impl RobotFiles {
 
     pub fn read(urdf: &Path, params: &Path) -> Result<RobotFiles, RobotError> {
         let read = |p: &Path| {
-            std::fs::read_to_string(p).map_err(|source| RobotError::Io {
+            std::fs::read_to_string(p).map_err(|cause| RobotError::Io {
                 file: p.display().to_string(),
-                source,
+                cause,
             })
         };
         Ok(RobotFiles {

@@ -20,11 +20,8 @@ pub const FLAGRUN_TOML: &str = include_str!("../scenes/ant_flagrun.toml");
 
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
-    #[error("{file}: cannot read: {source}")]
-    Io {
-        file: String,
-        source: std::io::Error,
-    },
+    #[error("{file}: cannot read: {cause}")]
+    Io { file: String, cause: std::io::Error },
     #[error("{file}: {message}")]
     Parse { file: String, message: String },
     #[error("{file}: {field}: {message}")]
@@ -188,9 +185,9 @@ impl Scene {
             "flagrun" => Self::parse(FLAGRUN_TOML, "scenes/ant_flagrun.toml"),
             path => {
                 let text =
-                    std::fs::read_to_string(Path::new(path)).map_err(|source| SceneError::Io {
+                    std::fs::read_to_string(Path::new(path)).map_err(|cause| SceneError::Io {
                         file: path.to_string(),
-                        source,
+                        cause,
                     })?;
                 Self::parse(&text, path)
             }

@@ -215,8 +215,16 @@ fn threads_do_not_change_checkpoints_and_resume_equals_a_straight_run() {
 /// SIGINT mid-run: exit 130, the last completed generation checkpointed,
 /// and resuming it reaches what an unbroken run reaches.
 #[test]
-fn ctrl_c_checkpoints_and_resumes_exactly() {
-    let dir = temp_dir("ctrlc");
+fn ctrl_c_and_sigterm_checkpoint_and_resume_exactly() {
+    for (signal, code) in [("-INT", 130), ("-TERM", 143)] {
+        interrupt_and_resume(signal, code);
+    }
+}
+
+/// Sends `signal` to a training run after a few generations: it exits with
+/// `code`, and resuming it equals a run that never stopped, byte for byte.
+fn interrupt_and_resume(signal: &str, code: i32) {
+    let dir = temp_dir(&format!("signal{signal}"));
     let (killed, straight) = (dir.join("killed"), dir.join("straight"));
     let args: Vec<&str> = [
         &["--generations", "1000", "--set", "checkpoint_every=1000"],
@@ -242,13 +250,13 @@ fn ctrl_c_checkpoints_and_resumes_exactly() {
     }
     assert!(
         Command::new("kill")
-            .args(["-INT", &child.id().to_string()])
+            .args([signal, &child.id().to_string()])
             .status()
             .unwrap()
             .success()
     );
     let status = child.wait().unwrap();
-    assert_eq!(status.code(), Some(130));
+    assert_eq!(status.code(), Some(code), "{signal}");
     let done = metrics(&killed).len();
     assert!((3..1000).contains(&done));
     let target = (done + 2).to_string();
@@ -275,7 +283,10 @@ fn ctrl_c_checkpoints_and_resumes_exactly() {
     assert!(train(&args, &straight).status.success());
     let a = std::fs::read(killed.join("checkpoints/latest.ckpt")).unwrap();
     let b = std::fs::read(straight.join("checkpoints/latest.ckpt")).unwrap();
-    assert!(a == b, "interrupted + resumed differs from straight");
+    assert!(
+        a == b,
+        "{signal}: interrupted + resumed differs from straight"
+    );
 }
 
 /// With goals 1 m away in one of four diagonal directions (controller

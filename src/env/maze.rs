@@ -7,7 +7,7 @@
 //! **Action** (8): torques in actuator order hip_4, ankle_4, hip_1,
 //! ankle_1, hip_2, ankle_2, hip_3, ankle_3, each clamped to ±30 N m.
 //!
-//! **Observation** (32):
+//! **Observation** (32 for the Ant: the robot's qpos and qvel, then 3):
 //!
 //! | index  | meaning                                                  |
 //! |--------|----------------------------------------------------------|
@@ -39,7 +39,8 @@ use crate::physics::PhysicsConfig;
 use crate::robot::RobotModel;
 use crate::scene::MazeScene;
 
-pub const OBS_SIZE: usize = 32;
+/// Inputs after the robot's: time, target x, target y.
+const TASK_INPUTS: usize = 3;
 
 pub struct AntMaze {
     scene: MazeScene,
@@ -53,13 +54,14 @@ pub struct AntMaze {
 impl AntMaze {
     pub fn new(scene: MazeScene, robot: RobotModel, physics: PhysicsConfig, mode: Mode) -> AntMaze {
         let body = AntBody::new(robot, physics, scene.walls());
+        let obs = vec![0.0; body.obs_size() + TASK_INPUTS];
         let mut env = AntMaze {
             target: scene.evaluation.target,
             scene,
             body,
             mode,
             t: 0,
-            obs: vec![0.0; OBS_SIZE],
+            obs,
         };
         env.observe();
         env
@@ -106,7 +108,7 @@ impl AntMaze {
 
 impl Env for AntMaze {
     fn obs_size(&self) -> usize {
-        OBS_SIZE
+        self.obs.len()
     }
 
     fn action_size(&self) -> usize {

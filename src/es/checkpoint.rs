@@ -24,11 +24,8 @@ pub const VERSION: u32 = 1;
 
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
-    #[error("{path}: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
+    #[error("{path}: {cause}")]
+    Io { path: String, cause: std::io::Error },
     #[error("{path}: not a shes checkpoint (bad magic bytes)")]
     NotACheckpoint { path: String },
     #[error("{path}: checkpoint format version {found}, this build reads version {VERSION}")]
@@ -279,10 +276,10 @@ pub fn decode(bytes: &[u8], path: &str) -> Result<(String, Vec<EsState>), Checkp
 
 /// Writes a checkpoint atomically ([`crate::fsutil::write_atomically`]).
 pub fn save(path: &Path, config_toml: &str, states: &[&EsState]) -> Result<(), CheckpointError> {
-    crate::fsutil::write_atomically(path, &encode(config_toml, states)).map_err(|source| {
+    crate::fsutil::write_atomically(path, &encode(config_toml, states)).map_err(|cause| {
         CheckpointError::Io {
             path: path.display().to_string(),
-            source,
+            cause,
         }
     })
 }
@@ -337,9 +334,9 @@ pub fn load_es<T: super::Task>(
 
 /// Reads a checkpoint.
 pub fn load(path: &Path) -> Result<(String, Vec<EsState>), CheckpointError> {
-    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
+    let bytes = std::fs::read(path).map_err(|cause| CheckpointError::Io {
         path: path.display().to_string(),
-        source,
+        cause,
     })?;
     decode(&bytes, &path.display().to_string())
 }

@@ -218,6 +218,13 @@ impl TrainConfig {
                 message: message.into(),
             })
         };
+        // Before the ES checks, so that an odd count hears the whole rule.
+        if self.method == Method::Shes && (self.policies < 4 || !self.policies.is_multiple_of(4)) {
+            return bad(
+                "policies",
+                "SHES runs groups of four rollouts: must be a positive multiple of 4",
+            );
+        }
         self.es().validate().map_err(|e| ConfigError::Invalid {
             key: match e.field {
                 "population" => "policies".into(),
@@ -225,12 +232,6 @@ impl TrainConfig {
             },
             message: e.message,
         })?;
-        if self.method == Method::Shes && !self.policies.is_multiple_of(4) {
-            return bad(
-                "policies",
-                "SHES runs groups of four rollouts: must be a multiple of 4",
-            );
-        }
         if self.episode_steps == 0 {
             return bad("episode_steps", "must be at least 1");
         }

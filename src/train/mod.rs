@@ -351,7 +351,9 @@ impl Run {
         }
         progress.finish();
         let interrupted = self.state.generation() < generations;
-        if self.state.generation() != last_saved {
+        if self.state.generation() != last_saved
+            || !self.dir.join("checkpoints/latest.ckpt").exists()
+        {
             self.checkpoint()?;
         }
         plot::write(&self.dir)
@@ -427,9 +429,11 @@ impl Progress {
         }
     }
 
+    /// Leaves the bar where training stopped (a full bar only if it ran to
+    /// the end).
     fn finish(&self) {
         if let Some(bar) = &self.bar {
-            bar.finish();
+            bar.abandon();
         }
     }
 }
