@@ -356,9 +356,12 @@ impl Scene {
                 if !positive(o.catch_radius) {
                     return bad("objects.catch_radius", "must be > 0".into());
                 }
+                if o.apples + o.bombs > 10_000 {
+                    return bad("objects", "at most 10000 apples and bombs".into());
+                }
                 let s = &g.sensors;
-                if s.bins == 0 {
-                    return bad("sensors.bins", "must be at least 1".into());
+                if s.bins == 0 || s.bins > 1000 {
+                    return bad("sensors.bins", "must be in 1..=1000".into());
                 }
                 if !(positive(s.span) && s.span <= std::f64::consts::TAU + 1e-9) {
                     return bad("sensors.span", "must be in (0, 2π]".into());

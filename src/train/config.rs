@@ -122,6 +122,10 @@ impl Default for TrainConfig {
     }
 }
 
+/// Bounds that keep a typo from asking for all memory.
+const MAX_LAYER: usize = 16_384;
+const MAX_NOISE_TABLE: usize = 4_000_000_000;
+
 /// Keys without a value by default (absent from a config that does not set
 /// them).
 const OPTIONAL_KEYS: [&str; 3] = ["controller_lr", "primitive_lr", "init_primitive"];
@@ -241,8 +245,14 @@ impl TrainConfig {
         if !(self.controller_distance.is_finite() && self.controller_distance > 0.0) {
             return bad("controller_distance", "must be > 0");
         }
-        if self.hidden.contains(&0) {
-            return bad("hidden", "layer sizes must be at least 1");
+        if self.hidden.iter().any(|&n| n == 0 || n > MAX_LAYER) {
+            return bad("hidden", &format!("layer sizes must be in 1..={MAX_LAYER}"));
+        }
+        if self.noise_table_size > MAX_NOISE_TABLE {
+            return bad(
+                "noise_table_size",
+                &format!("at most {MAX_NOISE_TABLE} values (16 GB)"),
+            );
         }
         if !(self.controller_lr().is_finite() && self.controller_lr() > 0.0) {
             return bad("controller_lr", "must be a finite number > 0");
