@@ -422,7 +422,15 @@ fn train(args: TrainArgs) -> Result<()> {
         );
     }
     let outcome = pool.install(|| -> Result<Outcome> {
+        let built = std::time::Instant::now();
         let noise = crate::es::NoiseTable::new(run.config.noise_table_size, run.config.noise_seed);
+        if !quiet {
+            eprintln!(
+                "noise table built in {:.1} s; generation {} starts",
+                built.elapsed().as_secs_f64(),
+                run.state.generation() + 1
+            );
+        }
         run.train_until(generations, &noise, quiet)
     })?;
     match outcome {

@@ -12,7 +12,8 @@
 //! Randomness derives from (seed, generation, rollout, episode) and results
 //! are gathered in rollout order, so any thread count gives the same bits.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 use rayon::prelude::*;
@@ -83,6 +84,8 @@ pub struct Shes<F> {
     /// The primitive's settings; `None`: frozen (no updates, no statistics).
     pub primitive_strategy: Option<Strategy>,
     pub make_env: F,
+    /// Episodes finished in the generation under way (for progress).
+    pub episodes_done: Arc<AtomicU64>,
 }
 
 impl<F: Fn() -> Box<dyn Env> + Sync> Shes<F> {
@@ -102,6 +105,7 @@ impl<F: Fn() -> Box<dyn Env> + Sync> Shes<F> {
             primitive_strategy: Some(Strategy::new(config.clone())?),
             strategy: Strategy::new(config)?,
             make_env,
+            episodes_done: Arc::new(AtomicU64::new(0)),
         })
     }
 
@@ -267,6 +271,7 @@ impl<F: Fn() -> Box<dyn Env> + Sync> Shes<F> {
                 sinks,
                 None,
             );
+            self.episodes_done.fetch_add(1, Ordering::Relaxed);
             totals.steps += ep.steps;
             tally.add(&ep.tally());
             if ep.failed || !ep.env_return.is_finite() || !ep.primitive_return.is_finite() {
@@ -370,6 +375,7 @@ impl<F: Fn() -> Box<dyn Env> + Sync> Shes<F> {
         cancel: &AtomicBool,
     ) -> Option<(ShesState, ShesMetrics)> {
         let groups = self.ask(state, noise);
+        self.episodes_done.store(0, Ordering::Relaxed);
         let rollouts = self.evaluate(state, noise, &groups, cancel)?;
         Some(self.tell(state, noise, &groups, &rollouts))
     }

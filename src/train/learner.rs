@@ -3,7 +3,7 @@
 //! evaluation protocol, and the checkpoint's states.
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -85,6 +85,8 @@ pub struct FlatTask {
     pub init: Init,
     make_env: EnvFactory,
     cancel: Arc<AtomicBool>,
+    /// Episodes finished in the generation under way (for progress).
+    episodes_done: AtomicU64,
 }
 
 impl Task for FlatTask {
@@ -111,6 +113,7 @@ impl Task for FlatTask {
         }
         let mut env = (self.make_env)();
         let out = flat_episode(&self.policy, env.as_mut(), params, ctx, obs, None);
+        self.episodes_done.fetch_add(1, Ordering::Relaxed);
         if out.failed {
             return Err(EpisodeFailure {
                 steps: out.steps,
@@ -448,6 +451,7 @@ impl Learner {
                     init: config.init,
                     make_env: world.factory(Mode::Training),
                     cancel,
+                    episodes_done: AtomicU64::new(0),
                 },
             },
         };
@@ -487,6 +491,15 @@ impl Learner {
                 s.hierarchy.primitive.inputs(),
             ),
             Learner::Flat { task, .. } => (task.policy.num_params(), task.policy.inputs()),
+        }
+    }
+
+    /// Episodes finished in the generation under way: a progress counter,
+    /// read while [`Learner::step`] runs.
+    pub fn episodes_done(&self) -> u64 {
+        match self {
+            Learner::Shes(s) => s.episodes_done.load(Ordering::Relaxed),
+            Learner::Flat { task, .. } => task.episodes_done.load(Ordering::Relaxed),
         }
     }
 
@@ -565,6 +578,7 @@ impl Learner {
             }
             (Learner::Flat { strategy, task }, LearnerState::Flat(s)) => {
                 let indices = strategy.ask(s, noise);
+                task.episodes_done.store(0, Ordering::Relaxed);
                 let rollouts = evaluate(task, &strategy.config, s, noise, &indices);
                 if cancel.load(Ordering::Relaxed) {
                     return None;

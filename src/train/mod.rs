@@ -24,7 +24,7 @@ pub mod plot;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
@@ -309,12 +309,29 @@ impl Run {
             .append(true)
             .open(&metrics_path)
             .with_context(|| format!("cannot open {}", metrics_path.display()))?;
-        let progress = Progress::new(generations, start_generation, quiet);
+        let per_generation = (self.config.policies * self.config.episodes) as u64;
+        let progress = Progress::new(generations, start_generation, per_generation, quiet);
         let mut last_saved = start_generation;
         let session = Instant::now();
         while self.state.generation() < generations {
             let t0 = Instant::now();
-            let Some((next, m)) = self.learner.step(&self.state, noise, &self.cancel) else {
+            let under_way = self.state.generation() + 1;
+            let (learner, state, cancel) = (&self.learner, &self.state, &self.cancel);
+            let done = AtomicBool::new(false);
+            let stepped = std::thread::scope(|scope| {
+                if progress.bar.is_some() {
+                    scope.spawn(|| {
+                        while !done.load(Ordering::Relaxed) {
+                            progress.within(under_way, learner.episodes_done(), &t0);
+                            std::thread::sleep(std::time::Duration::from_millis(200));
+                        }
+                    });
+                }
+                let stepped = learner.step(state, noise, cancel);
+                done.store(true, Ordering::Relaxed);
+                stepped
+            });
+            let Some((next, m)) = stepped else {
                 break;
             };
             self.state = next;
@@ -373,24 +390,26 @@ impl Run {
 }
 
 /// A progress bar on a terminal, plain lines otherwise, nothing if quiet.
+/// The bar counts episodes, so that it moves within a generation and its
+/// ETA comes from the measured rate.
 struct Progress {
     bar: Option<indicatif::ProgressBar>,
     plain: bool,
     total: u64,
+    per_generation: u64,
 }
 
 impl Progress {
-    fn new(total: u64, done: u64, quiet: bool) -> Progress {
+    fn new(total: u64, done: u64, per_generation: u64, quiet: bool) -> Progress {
         let tty = std::io::stderr().is_terminal();
         let bar = (!quiet && tty).then(|| {
-            let bar = indicatif::ProgressBar::new(total);
-            bar.set_position(done);
+            let bar = indicatif::ProgressBar::new(total * per_generation);
+            bar.set_position(done * per_generation);
             bar.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{bar:30} gen {pos}/{len} | {msg} | ETA {eta}",
-                )
-                .expect("a valid template"),
+                indicatif::ProgressStyle::with_template("{bar:30} {prefix} | {msg} | ETA {eta}")
+                    .expect("a valid template"),
             );
+            bar.set_prefix(format!("gen {done}/{total}"));
             bar.set_message("starting");
             bar
         });
@@ -398,7 +417,22 @@ impl Progress {
             bar,
             plain: !quiet && !tty,
             total,
+            per_generation,
         }
+    }
+
+    /// Generation `generation` is under way, `episodes` of its episodes
+    /// done, since `start`.
+    fn within(&self, generation: u64, episodes: u64, start: &Instant) {
+        let Some(bar) = &self.bar else { return };
+        let episodes = episodes.min(self.per_generation);
+        bar.set_position((generation - 1) * self.per_generation + episodes);
+        bar.set_prefix(format!(
+            "gen {generation}/{} ({episodes}/{} episodes, {:.0} s)",
+            self.total,
+            self.per_generation,
+            start.elapsed().as_secs_f64()
+        ));
     }
 
     fn generation(&self, line: &MetricsLine, elapsed: f64, start_generation: u64) {
@@ -417,7 +451,8 @@ impl Progress {
             msg.push_str(&format!(", eval {e:.2}"));
         }
         if let Some(bar) = &self.bar {
-            bar.set_position(m.generation);
+            bar.set_position(m.generation * self.per_generation);
+            bar.set_prefix(format!("gen {}/{}", m.generation, self.total));
             bar.set_message(msg);
         } else if self.plain {
             let done = m.generation - start_generation;
