@@ -5,7 +5,9 @@
 
 Per run: generations and env steps reached, wall time, env steps/s, the
 first and last controller/primitive fitness means, the goal-reach rate, and
-every evaluation score.
+every evaluation (score ± std, the authors' best running total where it
+differs, goal-reach rate, mean progress per goal), and RUN/eval.json when
+there is one.
 """
 import json
 import os
@@ -29,14 +31,25 @@ def summarize(run):
         out.append(f"- goal-reach rate in training rollouts: gen 1 {first['goal_reach_rate']:.3f}, "
                    f"gen {last['generation']} {last['goal_reach_rate']:.3f}")
     out.append(f"- failed rollouts: {sum(l['failed_rollouts'] for l in lines)}")
-    evals = [(l["generation"], l["env_steps"], l["eval_score"], l.get("eval_goal_reach_rate"))
-             for l in lines if l.get("eval_score") is not None]
+    evals = [l for l in lines if l.get("eval_score") is not None]
     if evals:
+        fmt = lambda v, p=3: "" if v is None else f"{v:.{p}f}"
         out.append("")
-        out.append("| generation | M env steps | eval score | eval goal-reach rate |")
-        out.append("|---|---|---|---|")
-        for g, s, e, r in evals:
-            out.append(f"| {g} | {s / 1e6:.2f} | {e:.2f} | {'' if r is None else f'{r:.3f}'} |")
+        out.append("| generation | M env steps | eval score ± std | best running total | goal-reach rate | mean progress |")
+        out.append("|---|---|---|---|---|---|")
+        for l in evals:
+            out.append(f"| {l['generation']} | {l['env_steps'] / 1e6:.2f} | {l['eval_score']:.3f} ± {l.get('eval_score_std', 0):.3f} "
+                       f"| {fmt(l.get('eval_score_best'))} | {fmt(l.get('eval_goal_reach_rate'))} | {fmt(l.get('eval_mean_progress'))} |")
+    path = os.path.join(run, "eval.json")
+    if os.path.exists(path):
+        e = json.load(open(path))
+        parts = [f"score {e['score']:.3f} ± {e.get('score_std', 0):.3f} over {len(e['scores'])} episodes"]
+        for key, name in [("score_best", "best running total"), ("goal_reach_rate", "goal-reach rate"),
+                          ("mean_progress", "mean progress per goal")]:
+            if e.get(key) is not None:
+                parts.append(f"{name} {e[key]:.3f}")
+        out.append("")
+        out.append(f"eval.json (generation {e['generation']}): " + ", ".join(parts))
     return "\n".join(out) + "\n"
 
 
