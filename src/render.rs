@@ -11,6 +11,7 @@ use crate::env::{Env, Mode, TimeLimit};
 use crate::physics::{PhysicsConfig, StaticBox};
 use crate::robot::RobotModel;
 use crate::scene::Scene;
+use crate::train::chart::escape;
 
 /// What a picture shows of one episode.
 #[derive(Clone, Debug, Default)]
@@ -178,7 +179,8 @@ pub fn svg(record: &EpisodeRecord) -> String {
     }
     let (w, h) = (hi[0] - lo[0], hi[1] - lo[1]);
     let px = 600.0 / w.max(h);
-    let (width, height) = (w * px, h * px + 30.0);
+    // 30 px of title on top, 44 px of scale and legend below.
+    let (width, height) = (w * px, h * px + 30.0 + 44.0);
     // World (x, y) to picture coordinates: y up, 30 px of title on top.
     let to = |p: [f64; 2]| ((p[0] - lo[0]) * px, 30.0 + (hi[1] - p[1]) * px);
     let mut s = String::new();
@@ -282,14 +284,77 @@ pub fn svg(record: &EpisodeRecord) -> String {
             r##"<circle cx="{x:.1}" cy="{y:.1}" r="4" fill="white" stroke="#1f5fbf" stroke-width="2"/>"##
         );
     }
+    legend(&mut s, record, px, h * px + 30.0);
     s.push_str("</svg>\n");
     s
 }
 
-fn escape(text: &str) -> String {
-    text.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
+/// A metre scale bar and a key to what the picture holds, below the map
+/// (which ends at `top` px); `px` pixels per metre.
+fn legend(s: &mut String, record: &EpisodeRecord, px: f64, top: f64) {
+    // The longest 1, 2 or 5 × 10^k metres that fits in 120 px.
+    let most = 120.0 / px;
+    let magnitude = 10f64.powf(most.log10().floor());
+    let metres = [5.0, 2.0, 1.0]
+        .iter()
+        .map(|m| m * magnitude)
+        .find(|m| *m <= most)
+        .unwrap_or(magnitude);
+    let (y, bar) = (top + 16.0, metres * px);
+    let _ = writeln!(
+        s,
+        r##"<path d="M8,{:.1} V{y:.1} H{:.1} V{:.1}" fill="none" stroke="#333" stroke-width="1.5"/><text x="{:.1}" y="{:.1}" text-anchor="middle" font-size="11">{metres} m</text>"##,
+        y - 4.0,
+        8.0 + bar,
+        y - 4.0,
+        8.0 + bar / 2.0,
+        y + 13.0
+    );
+    let mut x = 8.0 + bar.max(30.0) + 22.0;
+    let mut key = |mark: String, label: &str| {
+        let _ = writeln!(
+            s,
+            r#"<g transform="translate({x:.1},{y:.1})">{mark}</g><text x="{:.1}" y="{:.1}" font-size="11">{label}</text>"#,
+            x + 14.0,
+            y + 4.0
+        );
+        x += 22.0 + 6.5 * label.len() as f64;
+    };
+    if !record.path.is_empty() {
+        key(
+            r##"<line x1="-6" y1="0" x2="8" y2="0" stroke="#1f5fbf" stroke-width="2"/><circle r="4" fill="#1f5fbf"/>"##.into(),
+            "torso path from its start",
+        );
+        key(
+            r##"<circle r="4" fill="white" stroke="#1f5fbf" stroke-width="2"/>"##.into(),
+            "end",
+        );
+    }
+    if !record.targets.is_empty() {
+        let label = match record.target_radius {
+            Some(r) => format!("target, {r} m radius"),
+            None => "target".into(),
+        };
+        key(r##"<circle r="5" fill="#d1342f"/>"##.into(), &label);
+    }
+    if !record.goals.is_empty() {
+        key(
+            r##"<line x1="-8" y1="0" x2="4" y2="0" stroke="#e08a1e" stroke-dasharray="3 2"/><circle r="3.5" fill="#e08a1e"/>"##.into(),
+            "controller goals",
+        );
+    }
+    if record.objects.iter().any(|o| o.apple) {
+        key(r##"<circle r="5" fill="#2e9d3a"/>"##.into(), "apple");
+    }
+    if record.objects.iter().any(|o| !o.apple) {
+        key(r##"<circle r="5" fill="#d1342f"/>"##.into(), "bomb");
+    }
+    if record.objects.iter().any(|o| o.eaten_at.is_some()) {
+        key(
+            r##"<circle r="5" fill="none" stroke="#777" stroke-width="2"/><path d="M-5,-5 L5,5 M-5,5 L5,-5" stroke="#777" stroke-width="2"/>"##.into(),
+            "eaten",
+        );
+    }
 }
 
 #[cfg(test)]
@@ -331,8 +396,21 @@ mod tests {
         assert!(svg.contains("<path d="), "the eaten bomb is crossed out");
         assert_eq!(
             svg.matches(r##"fill="#2e9d3a""##).count(),
-            1,
-            "one uneaten apple"
+            2,
+            "one uneaten apple, and one in the key"
         );
+        for key in [
+            "torso path",
+            "target, 2 m radius",
+            "controller goals",
+            "apple",
+            "bomb",
+            "eaten",
+        ] {
+            assert!(svg.contains(key), "{key}");
+        }
+        // 600 px for the 11 m from the objects to the goal (1 m margins):
+        // 2 m is the longest round length within 120 px.
+        assert!(svg.contains(">2 m</text>"), "the scale bar");
     }
 }

@@ -49,6 +49,16 @@ fn train(args: &[&str], out: &Path) -> std::process::Output {
         .unwrap()
 }
 
+/// Trains as [`train`] and asserts that it succeeded.
+fn train_ok(args: &[&str], out: &Path) {
+    let result = train(args, out);
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+}
+
 fn metrics(run: &Path) -> Vec<serde_json::Value> {
     std::fs::read_to_string(run.join("metrics.jsonl"))
         .unwrap()
@@ -61,14 +71,9 @@ fn metrics(run: &Path) -> Vec<serde_json::Value> {
 fn run_folder_holds_config_metrics_checkpoints_and_curve() {
     let dir = temp_dir("folder");
     let run = dir.join("run");
-    let out = train(
+    train_ok(
         &[&["--generations", "3", "--scene", "maze"], TINY].concat(),
         &run,
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     for f in [
         "config.toml",
@@ -295,7 +300,7 @@ fn interrupt_and_resume(signal: &str, code: i32) {
 fn the_primitive_learns_to_reach_goals() {
     let dir = temp_dir("learn");
     let run = dir.join("run");
-    let out = train(
+    train_ok(
         &[
             "--scene",
             "maze",
@@ -323,11 +328,6 @@ fn the_primitive_learns_to_reach_goals() {
         ],
         &run,
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let p: Vec<f64> = metrics(&run)
         .iter()
         .map(|m| m["primitive_fitness_mean"].as_f64().unwrap())
@@ -345,18 +345,13 @@ fn the_primitive_learns_to_reach_goals() {
 fn the_flat_baseline_trains_too() {
     let dir = temp_dir("flat");
     let run = dir.join("run");
-    let out = train(
+    train_ok(
         &[
             &["--generations", "2", "--method", "es", "--scene", "gather"],
             TINY,
         ]
         .concat(),
         &run,
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     let m = metrics(&run);
     assert_eq!(m.len(), 2);
@@ -440,7 +435,7 @@ fn primitive_theta(ckpt: &Path) -> Vec<f32> {
 fn a_flagrun_walker_seeds_the_shes_primitive() {
     let dir = temp_dir("seed");
     let walker = dir.join("walker");
-    let out = train(
+    train_ok(
         &[
             &["--generations", "2", "--method", "es", "--scene", "flagrun"],
             TINY,
@@ -448,18 +443,13 @@ fn a_flagrun_walker_seeds_the_shes_primitive() {
         .concat(),
         &walker,
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let walker_ckpt = walker.join("checkpoints/latest.ckpt");
     let (_, states) = shes::es::checkpoint::load(&walker_ckpt).unwrap();
     assert_eq!(states[0].obs.dim(), 32, "Flagrun's inputs");
 
     // Seeded and frozen: the primitive stays the walker's, statistics too.
     let frozen = dir.join("frozen");
-    let out = train(
+    train_ok(
         &[
             &[
                 "--generations",
@@ -477,11 +467,6 @@ fn a_flagrun_walker_seeds_the_shes_primitive() {
         .concat(),
         &frozen,
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let start = frozen.join("checkpoints/gen-000000.ckpt");
     assert_eq!(
         primitive_theta(&start),
@@ -496,7 +481,7 @@ fn a_flagrun_walker_seeds_the_shes_primitive() {
 
     // Seeded and co-evolved: the primitive moves on from the walker.
     let coevolved = dir.join("coevolved");
-    let out = train(
+    train_ok(
         &[
             &[
                 "--generations",
@@ -511,11 +496,6 @@ fn a_flagrun_walker_seeds_the_shes_primitive() {
         ]
         .concat(),
         &coevolved,
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     assert_ne!(
         primitive_theta(&coevolved.join("checkpoints/latest.ckpt")),
@@ -586,18 +566,13 @@ fn the_paper_presets_are_valid_configs() {
 fn generations_zero_writes_the_untrained_start() {
     let dir = temp_dir("zero");
     let run = dir.join("run");
-    let out = train(
+    train_ok(
         &[
             &["--generations", "0", "--method", "es", "--scene", "flagrun"],
             TINY,
         ]
         .concat(),
         &run,
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     assert!(run.join("learning_curve.svg").exists());
     let out = shes()
@@ -623,14 +598,9 @@ fn generations_zero_writes_the_untrained_start() {
 fn a_run_records_its_robot_and_refuses_another() {
     let dir = temp_dir("robot");
     let run = dir.join("run");
-    let out = train(
+    train_ok(
         &[&["--generations", "1", "--scene", "maze"], TINY].concat(),
         &run,
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     assert_eq!(

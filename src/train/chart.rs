@@ -256,7 +256,8 @@ pub fn page(width: f64, height: f64, title: &str) -> String {
     svg
 }
 
-fn escape(s: &str) -> String {
+/// Text made safe inside SVG.
+pub fn escape(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
