@@ -21,6 +21,20 @@ fn data(name: &str) -> PathBuf {
         .join(name)
 }
 
+/// Runs `shes trace --controls CONTROLS --out OUT` expecting it to fail;
+/// returns its stderr.
+fn trace_fails(controls: &std::path::Path, out: &std::path::Path) -> String {
+    let result = shes()
+        .args(["trace", "--controls"])
+        .arg(controls)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(!result.status.success());
+    String::from_utf8_lossy(&result.stderr).into_owned()
+}
+
 /// Runs `shes trace` on a committed control file from a committed start
 /// pose and returns the trace file's text.
 fn trace(controls: &str, qpos_file: &str, fixed_base: bool, out: &std::path::Path) -> String {
@@ -109,28 +123,13 @@ fn bad_controls_name_the_file_and_line_and_write_nothing() {
         "a,b,c,d,e,f,g,h\n0,0,0,0,0,0,0,0\n0,0,0,zero,0,0,0,0\n",
     )
     .unwrap();
-    let result = shes()
-        .args(["trace", "--controls"])
-        .arg(&controls)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(!result.status.success());
-    let err = String::from_utf8_lossy(&result.stderr);
+    let err = trace_fails(&controls, &out);
     assert!(err.contains("c.csv:3") && err.contains("column 4"), "{err}");
     assert_eq!(std::fs::read_to_string(&out).unwrap(), "previous contents");
 
     std::fs::write(&controls, "0,0,0\n").unwrap();
-    let result = shes()
-        .args(["trace", "--controls"])
-        .arg(&controls)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(!result.status.success());
-    assert!(String::from_utf8_lossy(&result.stderr).contains("expected 8 controls"));
+    let err = trace_fails(&controls, &out);
+    assert!(err.contains("expected 8 controls"), "{err}");
 
     // Another delimiter is an error, not rows of headers.
     for (text, needle) in [
@@ -139,18 +138,8 @@ fn bad_controls_name_the_file_and_line_and_write_nothing() {
         ("# only a comment\n", "no rows"),
     ] {
         std::fs::write(&controls, text).unwrap();
-        let result = shes()
-            .args(["trace", "--controls"])
-            .arg(&controls)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&result.stderr);
-        assert!(
-            !result.status.success() && err.contains(needle),
-            "{text}: {err}"
-        );
+        let err = trace_fails(&controls, &out);
+        assert!(err.contains(needle), "{text}: {err}");
         assert_eq!(std::fs::read_to_string(&out).unwrap(), "previous contents");
     }
 
@@ -164,15 +153,8 @@ fn bad_controls_name_the_file_and_line_and_write_nothing() {
     assert!(!result.status.success());
     assert!(String::from_utf8_lossy(&result.stderr).contains("--init-qpos"));
 
-    let result = shes()
-        .args(["trace", "--controls"])
-        .arg(dir.join("missing.csv"))
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(!result.status.success());
-    assert!(String::from_utf8_lossy(&result.stderr).contains("missing.csv"));
+    let err = trace_fails(&dir.join("missing.csv"), &out);
+    assert!(err.contains("missing.csv"), "{err}");
 }
 
 #[test]

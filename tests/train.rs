@@ -49,6 +49,21 @@ fn train(args: &[&str], out: &Path) -> std::process::Output {
         .unwrap()
 }
 
+/// `shes eval --json` of two episodes of `ckpt`, asserted to succeed.
+fn eval_json(ckpt: &Path) -> serde_json::Value {
+    let out = shes()
+        .args(["eval", "--json", "--episodes", "2", "--checkpoint"])
+        .arg(ckpt)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
 /// Trains as [`train`] and asserts that it succeeded.
 fn train_ok(args: &[&str], out: &Path) {
     let result = train(args, out);
@@ -114,17 +129,7 @@ fn run_folder_holds_config_metrics_checkpoints_and_curve() {
     assert!(config.contains("scene = \"maze\"") && config.contains("policies = 8"));
 
     // eval --json and plot on the result.
-    let out = shes()
-        .args(["eval", "--json", "--episodes", "2", "--checkpoint"])
-        .arg(run.join("checkpoints/latest.ckpt"))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = eval_json(&run.join("checkpoints/latest.ckpt"));
     assert_eq!(v["generation"], 3);
     assert_eq!(v["scores"].as_array().unwrap().len(), 2);
     assert!(
@@ -356,12 +361,7 @@ fn the_flat_baseline_trains_too() {
     let m = metrics(&run);
     assert_eq!(m.len(), 2);
     assert!(m[0]["primitive_fitness_mean"].is_null());
-    let out = shes()
-        .args(["eval", "--json", "--episodes", "2", "--checkpoint"])
-        .arg(run.join("checkpoints/latest.ckpt"))
-        .output()
-        .unwrap();
-    assert!(out.status.success());
+    eval_json(&run.join("checkpoints/latest.ckpt"));
 }
 
 #[test]
@@ -575,17 +575,7 @@ fn generations_zero_writes_the_untrained_start() {
         &run,
     );
     assert!(run.join("learning_curve.svg").exists());
-    let out = shes()
-        .args(["eval", "--json", "--episodes", "2", "--checkpoint"])
-        .arg(run.join("checkpoints/latest.ckpt"))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = eval_json(&run.join("checkpoints/latest.ckpt"));
     assert_eq!(v["generation"], 0);
     // Flagrun's evaluation reports flags reached and progress per flag.
     assert!(
@@ -665,4 +655,28 @@ fn failed_starts_leave_no_run_folder() {
         assert!(!err.contains("panicked"), "{args:?}: {err}");
         assert!(!run.exists(), "{args:?} left a folder");
     }
+}
+
+#[test]
+fn a_checkpoint_drawn_in_a_scene_it_does_not_fit_is_an_error() {
+    let dir = temp_dir("misfit-render");
+    let run = dir.join("run");
+    train_ok(
+        &[&["--generations", "1", "--scene", "gather"], TINY].concat(),
+        &run,
+    );
+    let picture = dir.join("ep.svg");
+    let out = shes()
+        .args(["render", "--scene", "maze", "--checkpoint"])
+        .arg(run.join("checkpoints/latest.ckpt"))
+        .arg("--out")
+        .arg(&picture)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("does not fit --scene maze"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked") && !picture.exists(), "{err}");
 }
