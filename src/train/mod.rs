@@ -86,17 +86,15 @@ pub fn run_robot(dir: &Path, given: Option<&RobotFiles>) -> Result<RobotFiles> {
         return Ok(given.cloned().unwrap_or_else(RobotFiles::ant));
     }
     let recorded = RobotFiles::read(&urdf, &params)?;
-    if let Some(g) = given {
-        if !g.same_robot(&recorded) {
-            bail!(
-                "{} was trained with the robot of {} and {}, not that of {} and {}",
-                dir.display(),
-                urdf.display(),
-                params.display(),
-                g.urdf_name,
-                g.params_name
-            );
-        }
+    if let Some(g) = given.filter(|g| !g.same_robot(&recorded)) {
+        bail!(
+            "{} was trained with the robot of {} and {}, not that of {} and {}",
+            dir.display(),
+            urdf.display(),
+            params.display(),
+            g.urdf_name,
+            g.params_name
+        );
     }
     Ok(recorded)
 }
