@@ -177,21 +177,31 @@ struct Kind {
 }
 
 impl Scene {
-    /// A built-in name (`maze`, `gather`) or a path to a scene file.
-    pub fn load(name_or_path: &str) -> Result<Scene, SceneError> {
-        match name_or_path {
-            "maze" => Self::parse(MAZE_TOML, "scenes/ant_maze.toml"),
-            "gather" => Self::parse(GATHER_TOML, "scenes/ant_gather.toml"),
-            "flagrun" => Self::parse(FLAGRUN_TOML, "scenes/ant_flagrun.toml"),
-            path => {
-                let text =
-                    std::fs::read_to_string(Path::new(path)).map_err(|cause| SceneError::Io {
-                        file: path.to_string(),
-                        cause,
-                    })?;
-                Self::parse(&text, path)
-            }
+    /// The text of the scene file `--scene name_or_path` names, and the
+    /// file's name for errors: a built-in scene (`maze`, `gather`,
+    /// `flagrun`) or a path.
+    pub fn text(name_or_path: &str) -> Result<(String, String), SceneError> {
+        let builtin = match name_or_path {
+            "maze" => Some((MAZE_TOML, "scenes/ant_maze.toml")),
+            "gather" => Some((GATHER_TOML, "scenes/ant_gather.toml")),
+            "flagrun" => Some((FLAGRUN_TOML, "scenes/ant_flagrun.toml")),
+            _ => None,
+        };
+        if let Some((text, file)) = builtin {
+            return Ok((text.to_string(), file.to_string()));
         }
+        let text =
+            std::fs::read_to_string(Path::new(name_or_path)).map_err(|cause| SceneError::Io {
+                file: name_or_path.to_string(),
+                cause,
+            })?;
+        Ok((text, name_or_path.to_string()))
+    }
+
+    /// A built-in name (`maze`, `gather`, `flagrun`) or a path to a scene file.
+    pub fn load(name_or_path: &str) -> Result<Scene, SceneError> {
+        let (text, file) = Self::text(name_or_path)?;
+        Self::parse(&text, &file)
     }
 
     /// Parses and validates a scene file's text; `file` names it in errors.

@@ -186,12 +186,12 @@ impl Generation<'_> {
             match task.episode(params, &ctx, obs.as_mut()) {
                 Ok(ep) => {
                     steps += ep.steps;
-                    tally.add(&ep.tally);
-                    tally.episodes += 1;
                     if !ep.ret.is_finite() {
                         failed = true;
                         break;
                     }
+                    tally.add(&ep.tally);
+                    tally.episodes += 1;
                     total += ep.ret;
                 }
                 Err(f) => {

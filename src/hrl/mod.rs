@@ -34,6 +34,7 @@ use std::ops::Range;
 
 use crate::env::goal::{REACH_RADIUS, bearing_inputs, progress, walk_reward};
 use crate::env::{Env, distance_2d};
+use crate::es::Tally;
 use crate::policy::mlp::standard_normal;
 use crate::policy::{Init, Mlp, MlpScratch, ObsNorm, ObsStats};
 
@@ -211,36 +212,12 @@ pub struct EpisodeOutcome {
     pub steps: u64,
     /// The physics failed: the rollout ranks lowest.
     pub failed: bool,
-    /// The env ended the episode before its time limit (a fall).
-    pub terminated: bool,
-    /// Goals the controller set, and those the torso came within 1 m of.
-    pub goals_set: u32,
-    pub goals_reached: u32,
-    /// Sums over the goals set: the distance d_c at which each was set, and
-    /// its progress 1 − d/d_c at its last step.
-    pub goal_distance_sum: f64,
-    pub goal_progress_sum: f64,
-    /// Controller outputs, and those saturated (|tanh| > 0.99).
-    pub controller_outputs: u32,
-    pub controller_saturated: u32,
+    /// Its diagnostics: whether the env ended it early (a fall), the goals
+    /// the controller set and those the torso came within 1 m of, their
+    /// distances and progress, the controller's saturated outputs.
+    pub tally: Tally,
     /// The last step's info (the evaluation score reads it).
     pub last: crate::env::Info,
-}
-
-impl EpisodeOutcome {
-    /// The episode's diagnostics.
-    pub fn tally(&self) -> crate::es::Tally {
-        crate::es::Tally {
-            episodes: 1,
-            terminated: u64::from(self.terminated),
-            goals_set: u64::from(self.goals_set),
-            goals_reached: u64::from(self.goals_reached),
-            goal_distance_sum: self.goal_distance_sum,
-            goal_progress_sum: self.goal_progress_sum,
-            controller_outputs: u64::from(self.controller_outputs),
-            controller_saturated: u64::from(self.controller_saturated),
-        }
-    }
 }
 
 /// Parameters, frozen statistics and scratch for running the hierarchy.
@@ -338,7 +315,7 @@ pub fn run_episode(
         let torso = [torso3[0], torso3[1]];
         if out.steps.is_multiple_of(h.interval) {
             if let Some(g) = &goal {
-                out.goal_progress_sum += progress(g.d, g.d_c);
+                out.tally.goal_progress_sum += progress(g.d, g.d_c);
             }
             let next = set_goal(h, policies, scratch, &mut out, sinks.as_mut(), torso, yaw);
             if let Some(w) = watcher.as_mut() {
@@ -393,16 +370,16 @@ pub fn run_episode(
         out.primitive_return += walk_reward(g.d, g.d_c);
         if g.d < REACH_RADIUS && !g.reached {
             g.reached = true;
-            out.goals_reached += 1;
+            out.tally.goals_reached += 1;
         }
         if step.terminated || step.truncated {
-            out.terminated = step.terminated;
+            out.tally.terminated = u64::from(step.terminated);
             break;
         }
         scratch.env_obs.copy_from_slice(step.obs);
     }
     if let Some(g) = &goal {
-        out.goal_progress_sum += progress(g.d, g.d_c);
+        out.tally.goal_progress_sum += progress(g.d, g.d_c);
     }
     out
 }
@@ -434,16 +411,17 @@ fn set_goal(
         ControllerKind::Direct => h.distance as f32,
         ControllerKind::Onehot => 1.0,
     };
-    out.controller_outputs += scratch.ctrl_out.len() as u32;
-    out.controller_saturated += scratch
+    let tally = &mut out.tally;
+    tally.controller_outputs += scratch.ctrl_out.len() as u64;
+    tally.controller_saturated += scratch
         .ctrl_out
         .iter()
         .filter(|o| o.abs() > 0.99 * scale)
-        .count() as u32;
+        .count() as u64;
     let rel = h.goal(&scratch.ctrl_out, yaw);
     let d_c = (rel[0] * rel[0] + rel[1] * rel[1]).sqrt();
-    out.goals_set += 1;
-    out.goal_distance_sum += d_c;
+    tally.goals_set += 1;
+    tally.goal_distance_sum += d_c;
     Goal {
         target: [torso[0] + rel[0], torso[1] + rel[1]],
         d_c,

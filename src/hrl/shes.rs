@@ -52,7 +52,7 @@ pub struct ShesRollout {
     pub primitive_fitness: f64,
     pub steps: u64,
     pub failed: bool,
-    /// Its episodes' diagnostics.
+    /// Its finished episodes' diagnostics.
     pub tally: Tally,
     pub controller_obs: Option<ObsStats>,
     pub primitive_obs: Option<ObsStats>,
@@ -273,11 +273,12 @@ impl<F: Fn() -> Box<dyn Env> + Sync> Shes<F> {
             );
             self.episodes_done.fetch_add(1, Ordering::Relaxed);
             totals.steps += ep.steps;
-            tally.add(&ep.tally());
             if ep.failed || !ep.env_return.is_finite() || !ep.primitive_return.is_finite() {
                 totals.failed = true;
                 break;
             }
+            tally.add(&ep.tally);
+            tally.episodes += 1;
             totals.env_return += ep.env_return;
             totals.primitive_return += ep.primitive_return;
         }

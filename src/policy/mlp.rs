@@ -57,11 +57,6 @@ impl Mlp {
         self.sizes[0]
     }
 
-    /// Layer sizes, input first and output last.
-    pub fn sizes(&self) -> &[usize] {
-        &self.sizes
-    }
-
     /// The same network reading `inputs` inputs.
     pub fn with_inputs(&self, inputs: usize) -> Mlp {
         let mut sizes = self.sizes.clone();

@@ -621,7 +621,7 @@ impl Learner {
                     (Learner::Shes(shes), LearnerState::Shes(s)) => {
                         let out =
                             shes_episode(&shes.hierarchy, s, env.as_mut(), eval_seed(e), None);
-                        (out.last, out.tally())
+                        (out.last, out.tally)
                     }
                     (Learner::Flat { task, .. }, LearnerState::Flat(s)) => {
                         let norm = s.obs.normaliser();

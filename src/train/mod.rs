@@ -13,8 +13,9 @@
 //!   the thread count), so two identical runs write identical files;
 //! - `learning_curve.svg` at the end (`shes plot RUN` redraws it).
 //!
-//! Ctrl-C stops the generation in flight, writes `latest.ckpt` of the last
-//! completed one and exits with 130; `--resume RUN` continues bit-identically.
+//! Ctrl-C (SIGINT) or SIGTERM stops the generation in flight, writes
+//! `latest.ckpt` of the last completed one and exits with 130 (143);
+//! `--resume RUN` continues bit-identically.
 
 pub mod chart;
 pub mod config;
@@ -24,7 +25,7 @@ pub mod plot;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
@@ -133,17 +134,6 @@ fn with_primitive_from(
     Ok(LearnerState::Shes(shes))
 }
 
-/// The scene file text for `--scene` (a built-in name or a path).
-fn scene_text(name_or_path: &str) -> Result<String> {
-    Ok(match name_or_path {
-        "maze" => crate::scene::MAZE_TOML.to_string(),
-        "gather" => crate::scene::GATHER_TOML.to_string(),
-        "flagrun" => crate::scene::FLAGRUN_TOML.to_string(),
-        path => std::fs::read_to_string(path)
-            .with_context(|| format!("cannot read scene file {path}"))?,
-    })
-}
-
 impl Run {
     /// A new run in `dir` (created; must not hold a run already).
     pub fn create(
@@ -159,8 +149,8 @@ impl Run {
                 dir.display()
             );
         }
-        let text = scene_text(&config.scene)?;
-        let scene = Scene::parse(&text, &config.scene)?;
+        let (text, file) = Scene::text(&config.scene)?;
+        let scene = Scene::parse(&text, &file)?;
         let world = Scenario::new(&config, scene, robot.model()?);
         let learner = Learner::new(&config, &world, cancel.clone())?;
         let mut state = learner.initial_state(&config);
@@ -315,18 +305,23 @@ impl Run {
             let t0 = Instant::now();
             let under_way = self.state.generation() + 1;
             let (learner, state, cancel) = (&self.learner, &self.state, &self.cancel);
-            let done = AtomicBool::new(false);
             let stepped = std::thread::scope(|scope| {
+                // The bar follows the episodes until the step ends (the
+                // channel closes, waking the ticker at once).
+                let (done, finished) = std::sync::mpsc::channel::<()>();
+                let progress = &progress;
                 if progress.bar.is_some() {
-                    scope.spawn(|| {
-                        while !done.load(Ordering::Relaxed) {
+                    scope.spawn(move || {
+                        let tick = std::time::Duration::from_millis(200);
+                        while finished.recv_timeout(tick)
+                            == Err(std::sync::mpsc::RecvTimeoutError::Timeout)
+                        {
                             progress.within(under_way, learner.episodes_done(), &t0);
-                            std::thread::sleep(std::time::Duration::from_millis(200));
                         }
                     });
                 }
                 let stepped = learner.step(state, noise, cancel);
-                done.store(true, Ordering::Relaxed);
+                drop(done);
                 stepped
             });
             let Some((next, m)) = stepped else {
