@@ -680,3 +680,51 @@ fn a_checkpoint_drawn_in_a_scene_it_does_not_fit_is_an_error() {
     );
     assert!(!err.contains("panicked") && !picture.exists(), "{err}");
 }
+
+/// FNV-1a of a file's bytes.
+fn file_hash(path: &Path) -> u64 {
+    std::fs::read(path)
+        .unwrap()
+        .iter()
+        .fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+            (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+        })
+}
+
+/// The bytes of `latest.ckpt` after two tiny generations of each method and
+/// scene, pinned: a change of the physics, the envs, the networks or the
+/// strategy that moves any bit of training shows here. Move a hash only on
+/// purpose, and say why in the commit.
+#[test]
+fn checkpoints_match_golden_hashes() {
+    let dir = temp_dir("golden");
+    let cases: [(&str, &[&str], u64); 5] = [
+        ("shes-maze", &["--scene", "maze"], 0xa55e_d74a_73b0_356e),
+        ("shes-gather", &["--scene", "gather"], 0xc65a_e773_80f9_2674),
+        (
+            "shes-gather-onehot",
+            &["--scene", "gather", "--set", "controller=\"onehot\""],
+            0xd34c_59a5_2cf9_c5f5,
+        ),
+        (
+            "es-maze",
+            &["--scene", "maze", "--method", "es"],
+            0xdf3f_34b6_8a92_2b9f,
+        ),
+        (
+            "es-flagrun",
+            &["--scene", "flagrun", "--method", "es"],
+            0x3427_f3fb_8e7a_83c4,
+        ),
+    ];
+    let mut moved = Vec::new();
+    for (name, args, golden) in cases {
+        let run = dir.join(name);
+        train_ok(&[&["--generations", "2"], args, TINY].concat(), &run);
+        let hash = file_hash(&run.join("checkpoints/latest.ckpt"));
+        if hash != golden {
+            moved.push(format!("{name}: {hash:#018x}"));
+        }
+    }
+    assert!(moved.is_empty(), "checkpoint bytes moved: {moved:?}");
+}
