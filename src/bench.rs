@@ -268,47 +268,48 @@ pub struct EsBench {
 /// A generation's update without its rollouts: the paper's 256 rollouts on
 /// a 30 → 256 → 256 → 8 parameter vector, with made-up returns.
 pub struct EsFixture {
-    pub strategy: crate::es::Strategy,
+    pub method: crate::es::FlatEs<crate::es::toy::Sphere>,
     pub noise: crate::es::NoiseTable,
-    pub state: crate::es::EsState,
-    pub rollouts: Vec<crate::es::task::Rollout>,
+    pub state: Vec<crate::es::EsState>,
+    pub outcomes: Vec<crate::es::work::Outcome>,
 }
 
 impl EsFixture {
     pub fn new() -> EsFixture {
-        use crate::es::{EsConfig, EsState, Strategy, task::Rollout};
-        let task = crate::toy::Sphere::new(mlp_fixture().0.num_params());
+        use crate::es::{EsConfig, FlatEs, Method, work::Outcome};
+        let task = crate::es::toy::Sphere::new(mlp_fixture().0.num_params());
         let config = EsConfig {
             noise_table_size: 20_000_000,
             ..EsConfig::default()
         };
-        let strategy = Strategy::new(config.clone()).expect("valid defaults");
         let noise = crate::es::NoiseTable::new(config.noise_table_size, 1);
-        let state = EsState::new(&task, &config);
-        let rollouts = (0..config.population)
-            .map(|k| Rollout {
-                fitness: ((k * 7919) % 256) as f64,
+        let outcomes = (0..config.population)
+            .map(|k| Outcome {
+                fitness: vec![((k * 7919) % 256) as f64],
                 steps: 500,
                 failed: false,
                 tally: Default::default(),
-                obs: None,
+                obs: Vec::new(),
             })
             .collect();
+        let method = FlatEs::new(config, task).expect("valid defaults");
         EsFixture {
-            strategy,
+            state: method.initial_state(),
+            method,
             noise,
-            state,
-            rollouts,
+            outcomes,
         }
     }
 
-    /// One ask + tell; returns the gradient norm (to keep the work alive).
+    /// The work items and their fold; returns the gradient norm (to keep
+    /// the work alive).
     pub fn update(&self) -> f64 {
-        let indices = self.strategy.ask(&self.state, &self.noise);
-        self.strategy
-            .tell(&self.state, &self.noise, &indices, &self.rollouts)
-            .1
-            .grad_norm
+        use crate::es::Method;
+        let items = self.method.work(&self.state, &self.noise);
+        let (_, metrics) = self
+            .method
+            .fold(&self.state, &self.noise, &items, &self.outcomes);
+        metrics.networks[0].grad_norm
     }
 }
 
@@ -329,8 +330,8 @@ pub fn es_overhead(runs: usize) -> EsBench {
         })
         .collect();
     EsBench {
-        population: fixture.strategy.config.population,
-        params: fixture.state.theta.len(),
+        population: fixture.method.strategy.config.population,
+        params: fixture.state[0].theta.len(),
         es_generation_overhead_ms: median(&times),
         threads: rayon::current_num_threads(),
     }
@@ -454,8 +455,8 @@ pub struct RolloutBench {
 /// Times `runs` SHES generations on 1 and on 2 threads: 32 rollouts of one
 /// 200-step Gather episode each, the paper's networks, a 10 M-value table.
 pub fn rollout(model: &RobotModel, runs: usize) -> Result<RolloutBench> {
-    use crate::train::{Learner, Scenario, TrainConfig};
-    use std::sync::Arc;
+    use crate::es::evaluator::{Threads, step};
+    use crate::train::TrainConfig;
     use std::sync::atomic::AtomicBool;
     let config = TrainConfig {
         policies: 32,
@@ -465,22 +466,27 @@ pub fn rollout(model: &RobotModel, runs: usize) -> Result<RolloutBench> {
         ..TrainConfig::default()
     };
     let scene = crate::scene::Scene::load("gather")?;
-    let world = Scenario::new(&config, scene, model.clone());
-    let cancel = Arc::new(AtomicBool::new(false));
-    let learner = Learner::new(&config, &world, cancel.clone())?;
+    let world = config.scenario(scene, model.clone());
+    let cancel = AtomicBool::new(false);
+    let learner = crate::train::learner::build(&config, &world)?;
     let noise = crate::es::NoiseTable::new(config.noise_table_size, config.noise_seed);
     let rate = |threads: usize| -> Result<f64> {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()?;
-        let mut state = learner.initial_state(&config);
+        let mut state = learner.initial_state();
         let mut rates = Vec::new();
         pool.install(|| {
             for _ in 0..runs {
                 let start = Instant::now();
-                let (next, m) = learner
-                    .step(&state, &noise, &cancel)
-                    .expect("not cancelled");
+                let (next, m) = step(
+                    learner.as_ref(),
+                    &Threads::default(),
+                    &state,
+                    &noise,
+                    &cancel,
+                )
+                .expect("not cancelled");
                 rates.push(m.generation_env_steps as f64 / start.elapsed().as_secs_f64());
                 state = next;
             }

@@ -8,13 +8,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 
-use crate::env::Mode;
-use crate::es::checkpoint;
+use crate::env::{Mode, Scenario};
+use crate::es::{EsState, checkpoint};
 use crate::hrl::ControllerKind;
 use crate::physics::{Base, PhysicsConfig};
 use crate::robot::{RobotFiles, RobotModel};
 use crate::scene::Scene;
-use crate::train::{Learner, LearnerState, Method, Outcome, Run, Scenario, TrainConfig};
+use crate::train::{Learner, Method, Outcome, Run, TrainConfig, learner};
 use crate::{bench, render, trace};
 
 /// The error an interrupted training run returns: `main` exits with its
@@ -291,12 +291,17 @@ fn read_controls(path: &Path, model: &RobotModel) -> Result<Vec<Vec<f64>>> {
     trace::parse_controls(&text, &path.display().to_string(), model.actuators.len())
 }
 
+/// A trained policy with what it needs to act.
+struct Trained {
+    config: TrainConfig,
+    world: Scenario,
+    learner: Box<dyn Learner>,
+    state: Vec<EsState>,
+}
+
 /// A checkpoint with what it needs: its config (from the checkpoint), its
 /// scene (the run folder's scene.toml beside `checkpoints/`, else the config's).
-fn open_checkpoint(
-    path: &Path,
-    robot: Option<RobotFiles>,
-) -> Result<(TrainConfig, Scenario, Learner, LearnerState)> {
+fn open_checkpoint(path: &Path, robot: Option<RobotFiles>) -> Result<Trained> {
     let (config_text, states) = checkpoint::load(path)?;
     let config = TrainConfig::from_file(&config_text, &format!("{} (its config)", path.display()))?;
     config.validate()?;
@@ -315,12 +320,16 @@ fn open_checkpoint(
         Some(r) => crate::train::run_robot(r, robot.as_ref())?,
         None => robot.unwrap_or_else(RobotFiles::ant),
     };
-    let world = Scenario::new(&config, scene, robot.model()?);
-    let learner = Learner::new(&config, &world, Arc::new(AtomicBool::new(false)))?;
-    let state = learner
-        .state_from(states)
+    let world = config.scenario(scene, robot.model()?);
+    let learner = learner::build(&config, &world)?;
+    let state = learner::state_from(learner.as_ref(), states)
         .map_err(|m| anyhow::anyhow!("{}: {m}", path.display()))?;
-    Ok((config, world, learner, state))
+    Ok(Trained {
+        config,
+        world,
+        learner,
+        state,
+    })
 }
 
 fn train(args: TrainArgs) -> Result<()> {
@@ -428,10 +437,10 @@ fn train(args: TrainArgs) -> Result<()> {
             eprintln!(
                 "noise table built in {:.1} s; generation {} starts",
                 built.elapsed().as_secs_f64(),
-                run.state.generation() + 1
+                run.generation() + 1
             );
         }
-        run.train_until(generations, &noise, quiet)
+        run.train_until(generations, &noise, &crate::es::Threads::default(), quiet)
     })?;
     match outcome {
         Outcome::Finished => {
@@ -439,7 +448,7 @@ fn train(args: TrainArgs) -> Result<()> {
                 eprintln!(
                     "done: {} at generation {}; learning curve in {}",
                     run.dir.display(),
-                    run.state.generation(),
+                    run.generation(),
                     run.dir.join("learning_curve.svg").display()
                 );
             }
@@ -469,14 +478,25 @@ pub fn run() -> Result<()> {
             robot,
         } => {
             anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
-            let (config, world, learner, state) = open_checkpoint(&checkpoint, robot.given()?)?;
+            let Trained {
+                config,
+                world,
+                learner,
+                state,
+            } = open_checkpoint(&checkpoint, robot.given()?)?;
             let report = pool(threads)?.install(|| {
-                learner.evaluate(&world, &state, episodes, seed.unwrap_or(config.seed))
+                learner::evaluate(
+                    learner.as_ref(),
+                    &world,
+                    &state,
+                    episodes,
+                    seed.unwrap_or(config.seed),
+                )
             });
             if json {
                 let mut v = serde_json::to_value(&report)?;
-                v["generation"] = state.generation().into();
-                v["env_steps"] = state.env_steps().into();
+                v["generation"] = state[0].generation.into();
+                v["env_steps"] = state[0].env_steps.into();
                 v["scene"] = config.scene.clone().into();
                 println!("{v}");
             } else {
@@ -484,8 +504,8 @@ pub fn run() -> Result<()> {
                 println!(
                     "{}: generation {}, {:.2} M env steps",
                     checkpoint.display(),
-                    state.generation(),
-                    state.env_steps() as f64 / 1e6
+                    state[0].generation,
+                    state[0].env_steps as f64 / 1e6
                 );
                 println!(
                     "  score ({what}) over {episodes} episodes: {:.3} ± {:.3} (std)",
@@ -574,25 +594,25 @@ pub fn run() -> Result<()> {
             };
             let record = match checkpoint {
                 Some(path) => {
-                    let (config, mut world, mut learner, mut state) =
-                        open_checkpoint(&path, robot.given()?)?;
+                    let Trained {
+                        config,
+                        mut world,
+                        mut learner,
+                        mut state,
+                    } = open_checkpoint(&path, robot.given()?)?;
                     if let Some(s) = scene {
                         // Another scene: its networks must fit the checkpoint's.
-                        world = Scenario::new(&config, Scene::load(&s)?, world.robot);
-                        learner = Learner::new(&config, &world, Arc::new(AtomicBool::new(false)))?;
-                        state = learner
-                            .state_from(state.es_states().into_iter().cloned().collect())
-                            .map_err(|m| {
-                                anyhow::anyhow!("{} does not fit --scene {s}: {m}", path.display())
-                            })?;
+                        world = config.scenario(Scene::load(&s)?, world.robot);
+                        learner = learner::build(&config, &world)?;
+                        state = learner::state_from(learner.as_ref(), state).map_err(|m| {
+                            anyhow::anyhow!("{} does not fit --scene {s}: {m}", path.display())
+                        })?;
                     }
                     render::record_episode(
-                        &world.scene,
-                        &world.robot,
-                        &world.physics,
+                        &world,
                         seed,
                         mode,
-                        |env, seed, record| learner.drive(&state, env, seed, record),
+                        render::trained(learner.as_ref(), &state),
                     )
                 }
                 None => {
@@ -603,9 +623,7 @@ pub fn run() -> Result<()> {
                         None => Vec::new(),
                     };
                     render::record_episode(
-                        &scene,
-                        &model,
-                        &PhysicsConfig::default(),
+                        &Scenario::new(scene, model),
                         seed,
                         mode,
                         render::open_loop(&rows),

@@ -35,6 +35,6 @@ pub mod render;
 pub mod robot;
 pub mod scene;
 pub mod sensors;
-pub mod toy;
+
 pub mod trace;
 pub mod train;

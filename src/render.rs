@@ -4,14 +4,13 @@
 
 use std::fmt::Write as _;
 
-use crate::env::flagrun::AntFlagrun;
-use crate::env::gather::{AntGather, Object};
-use crate::env::maze::AntMaze;
-use crate::env::{Env, Mode, TimeLimit};
-use crate::physics::{PhysicsConfig, StaticBox};
-use crate::robot::RobotModel;
+use crate::env::gather::Object;
+use crate::env::{Env, Mode, Scenario};
+use crate::es::EsState;
+use crate::physics::StaticBox;
 use crate::scene::Scene;
 use crate::train::chart::escape;
+use crate::train::learner::{Learner, Recording};
 
 /// What a picture shows of one episode.
 #[derive(Clone, Debug, Default)]
@@ -30,77 +29,64 @@ pub struct EpisodeRecord {
     pub steps: u64,
 }
 
-/// Runs one episode of `scene` from `seed`, `drive` choosing the actions
-/// (and filling the record's path, goals, reward and steps), and returns
-/// what a picture shows of it.
+/// Runs one episode of `scenario` from `seed`, `drive` choosing the
+/// actions (and filling the record's path, goals, reward and steps), and
+/// returns what a picture shows of it.
 pub fn record_episode(
-    scene: &Scene,
-    robot: &RobotModel,
-    physics: &PhysicsConfig,
+    scenario: &Scenario,
     seed: u64,
     mode: Mode,
     drive: impl FnOnce(&mut dyn Env, u64, &mut EpisodeRecord),
 ) -> EpisodeRecord {
+    let scene = &scenario.scene;
     let mut record = EpisodeRecord {
         walls: scene.walls(),
         ..EpisodeRecord::default()
     };
-    match scene {
+    let mut env = scenario.env(mode);
+    drive(env.as_mut(), seed, &mut record);
+    record.targets = env.targets();
+    record.objects = env.objects().to_vec();
+    let steps = plural(record.steps as usize, "step");
+    record.title = match scene {
         Scene::Maze(m) => {
-            let mut env = TimeLimit::new(
-                AntMaze::new(m.clone(), robot.clone(), physics.clone(), mode),
-                m.episode_steps,
-            );
-            drive(&mut env, seed, &mut record);
-            record.targets = env.targets();
             record.target_radius = Some(m.evaluation.success_radius);
             let last = record.path.last().copied().unwrap_or_default();
             let d = crate::env::distance_2d(last, record.targets[0]);
-            record.title = format!(
-                "Ant Maze, seed {seed}: {} steps, final distance to target {d:.2} m",
-                record.steps
-            );
+            format!("Ant Maze, seed {seed}: {steps}, final distance to target {d:.2} m")
         }
-        Scene::Gather(g) => {
-            let mut env = TimeLimit::new(
-                AntGather::new(g.clone(), robot.clone(), physics.clone()),
-                g.episode_steps,
-            );
-            drive(&mut env, seed, &mut record);
-            record.objects = env.env.objects().to_vec();
-            let apples = record
-                .objects
-                .iter()
-                .filter(|o| o.apple && o.eaten_at.is_some())
-                .count();
-            let bombs = record
-                .objects
-                .iter()
-                .filter(|o| !o.apple && o.eaten_at.is_some())
-                .count();
-            record.title = format!(
-                "Ant Gather, seed {seed}: {}, {}, {}",
-                plural(record.steps as usize, "step"),
-                plural(apples, "apple"),
-                plural(bombs, "bomb")
-            );
+        Scene::Gather(_) => {
+            let eaten = |apple: bool| {
+                let o = &record.objects;
+                o.iter()
+                    .filter(|o| o.apple == apple && o.eaten_at.is_some())
+                    .count()
+            };
+            let (apples, bombs) = (plural(eaten(true), "apple"), plural(eaten(false), "bomb"));
+            format!("Ant Gather, seed {seed}: {steps}, {apples}, {bombs}")
         }
-        Scene::Flagrun(f) => {
-            let mut env = TimeLimit::new(
-                AntFlagrun::new(f.clone(), robot.clone(), physics.clone()),
-                f.episode_steps,
-            );
-            drive(&mut env, seed, &mut record);
-            record.targets = env.targets();
+        Scene::Flagrun(_) => {
             record.target_radius = Some(crate::env::goal::REACH_RADIUS);
-            record.title = format!(
-                "Ant Flagrun, seed {seed}: {}, {}",
-                plural(record.steps as usize, "step"),
-                plural(record.targets.len(), "flag")
-            );
+            let flags = plural(record.targets.len(), "flag");
+            format!("Ant Flagrun, seed {seed}: {steps}, {flags}")
         }
-    }
+    };
     record
+}
+
+/// A driver for [`record_episode`]: the trained policies of `state`.
+pub fn trained<'a>(
+    learner: &'a dyn Learner,
+    state: &'a [EsState],
+) -> impl FnOnce(&mut dyn Env, u64, &mut EpisodeRecord) + 'a {
+    move |env, seed, record| {
+        let mut recording = Recording::default();
+        let (end, _) = learner.play(state, env, seed, Some(&mut recording));
+        record.path = recording.path;
+        record.goals = recording.goals;
+        record.steps = end.steps;
+        record.total_reward = end.env_return;
+    }
 }
 
 /// "1 apple", "2 apples".

@@ -5,7 +5,7 @@ use shes::env::flagrun::AntFlagrun;
 use shes::env::gather::AntGather;
 use shes::env::goal::{progress, walk_reward};
 use shes::env::maze::AntMaze;
-use shes::env::{Env, Mode, make};
+use shes::env::{Env, Mode, Scenario};
 use shes::physics::{Base, PhysicsConfig, World};
 use shes::robot::RobotModel;
 use shes::scene::{FLAGRUN_TOML, GATHER_TOML, MAZE_TOML, Scene};
@@ -131,7 +131,7 @@ fn time_limit_truncates() {
         "short",
     )
     .unwrap();
-    let mut env = make(&scene, &ant(), &PhysicsConfig::default(), Mode::Training);
+    let mut env = Scenario::new(scene.clone(), ant()).env(Mode::Training);
     env.reset(0);
     let flags: Vec<(bool, bool)> = (0..3)
         .map(|_| {
@@ -218,7 +218,7 @@ fn gather_ends_when_the_torso_leaves_its_height_band() {
 fn episodes_are_deterministic() {
     let run = |scene: &str| {
         let scene = Scene::load(scene).unwrap();
-        let mut env = make(&scene, &ant(), &PhysicsConfig::default(), Mode::Training);
+        let mut env = Scenario::new(scene.clone(), ant()).env(Mode::Training);
         let controls = shes::bench::random_controls(&ant(), 50, 9);
         let mut h: u64 = 0xcbf2_9ce4_8422_2325;
         env.reset(77);

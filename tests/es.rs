@@ -1,11 +1,15 @@
 //! The S-ES engine end to end on the toy tasks: it optimises, it is
 //! deterministic across thread counts, and checkpoints resume exactly.
 
+use std::sync::atomic::AtomicBool;
+
 use shes::es::checkpoint::{self, CheckpointError};
-use shes::es::task::{Episode, EpisodeContext, EpisodeFailure, evaluate, evaluate_center};
-use shes::es::{EsConfig, EsState, NoiseTable, Strategy, Task};
+use shes::es::evaluator::{Evaluator, Threads, step};
+use shes::es::method::{Generation, evaluate_center};
+use shes::es::task::{Episode, EpisodeContext, EpisodeFailure};
+use shes::es::toy::{CartPole, Sphere};
+use shes::es::{EsConfig, EsState, FlatEs, Method, Metrics, NoiseTable, Strategy, Task};
 use shes::policy::ObsStats;
-use shes::toy::{CartPole, Sphere};
 
 fn pool(threads: usize) -> rayon::ThreadPool {
     rayon::ThreadPoolBuilder::new()
@@ -25,13 +29,41 @@ fn small_config() -> EsConfig {
     }
 }
 
+/// Flat S-ES of `config` on `task`.
+fn flat<'a, T: Task>(task: &'a T, config: &EsConfig) -> FlatEs<&'a T> {
+    FlatEs::new(config.clone(), task).unwrap()
+}
+
+/// The state a run of `config` on `task` starts from.
+fn start<T: Task>(task: &T, config: &EsConfig) -> EsState {
+    flat(task, config).initial_state().remove(0)
+}
+
+/// One generation on the current rayon pool.
+fn generation<T: Task>(
+    method: &FlatEs<&T>,
+    state: &EsState,
+    noise: &NoiseTable,
+) -> (EsState, Metrics) {
+    let never = AtomicBool::new(false);
+    let (mut next, m) = step(
+        method,
+        &Threads::default(),
+        std::slice::from_ref(state),
+        noise,
+        &never,
+    )
+    .expect("not cancelled");
+    (next.remove(0), m)
+}
+
 fn run<T: Task>(task: &T, config: &EsConfig, generations: u64, threads: usize) -> EsState {
-    let strategy = Strategy::new(config.clone()).unwrap();
-    let noise = strategy.noise_table();
-    let mut state = EsState::new(task, config);
+    let method = flat(task, config);
+    let noise = method.strategy.noise_table();
+    let mut state = start(task, config);
     pool(threads).install(|| {
         while state.generation < generations {
-            state = strategy.step(task, &state, &noise).0;
+            state = generation(&method, &state, &noise).0;
         }
     });
     state
@@ -51,11 +83,11 @@ fn maximises_a_quadratic_in_100_dimensions() {
         noise_table_size: 1_000_000,
         ..EsConfig::default()
     };
-    let start = task.distance(&EsState::new(&task, &config).theta);
+    let begin = task.distance(&start(&task, &config).theta);
     let state = run(&task, &config, 300, 2);
     let end = task.distance(&state.theta);
-    println!("sphere-100: distance {start:.3} -> {end:.4} in 300 generations");
-    assert!((start - 5.0).abs() < 1e-6);
+    println!("sphere-100: distance {begin:.3} -> {end:.4} in 300 generations");
+    assert!((begin - 5.0).abs() < 1e-6);
     assert!(end < 0.1, "distance {end}");
 }
 
@@ -63,15 +95,15 @@ fn maximises_a_quadratic_in_100_dimensions() {
 fn balances_a_cart_pole() {
     let task = CartPole::new(&[16], 500);
     let config = small_config();
-    let strategy = Strategy::new(config.clone()).unwrap();
-    let noise = strategy.noise_table();
-    let mut state = EsState::new(&task, &config);
+    let method = flat(&task, &config);
+    let noise = method.strategy.noise_table();
+    let mut state = start(&task, &config);
     let mut first = None;
     let mut last = 0.0;
     for _ in 0..30 {
-        let (next, m) = strategy.step(&task, &state, &noise);
-        first.get_or_insert(m.fitness_mean);
-        last = m.fitness_mean;
+        let (next, m) = generation(&method, &state, &noise);
+        first.get_or_insert(m.networks[0].fitness_mean);
+        last = m.networks[0].fitness_mean;
         state = next;
     }
     let first = first.unwrap();
@@ -98,7 +130,7 @@ fn one_and_two_threads_give_identical_parameters() {
     let b = run(&task, &config, 5, 2);
     assert!(a.obs.count > 0.01, "some observations were merged");
     assert!(a == b, "states differ between 1 and 2 threads");
-    assert!(a.theta != EsState::new(&task, &config).theta);
+    assert!(a.theta != start(&task, &config).theta);
 }
 
 fn temp_path(name: &str) -> std::path::PathBuf {
@@ -113,8 +145,8 @@ fn resume_continues_bit_identically() {
     let config = small_config();
     let straight = run(&task, &config, 4, 2);
 
-    let strategy = Strategy::new(config.clone()).unwrap();
-    let noise = strategy.noise_table();
+    let method = flat(&task, &config);
+    let noise = method.strategy.noise_table();
     let mut state = run(&task, &config, 2, 2);
     let path = temp_path("resume");
     checkpoint::save(&path, &toml::to_string(&config).unwrap(), &[&state]).unwrap();
@@ -123,7 +155,7 @@ fn resume_continues_bit_identically() {
     assert!(loaded == state);
     state = loaded;
     while state.generation < 4 {
-        state = strategy.step(&task, &state, &noise).0;
+        state = generation(&method, &state, &noise).0;
     }
     assert!(state == straight, "2 + resume + 2 differs from 4 straight");
     // Same state, same bytes.
@@ -188,7 +220,7 @@ fn bad_checkpoints_give_clear_errors() {
 fn an_interrupted_save_keeps_the_last_good_checkpoint() {
     let task = Sphere::new(10);
     let config = small_config();
-    let state = EsState::new(&task, &config);
+    let state = start(&task, &config);
     let path = temp_path("atomic");
     let c = toml::to_string(&config).unwrap();
     checkpoint::save(&path, &c, &[&state]).unwrap();
@@ -259,44 +291,65 @@ fn mirrored_pairs_and_failed_rollouts() {
         obs_fraction: 0.0,
         ..EsConfig::default()
     };
-    let strategy = Strategy::new(config.clone()).unwrap();
     let noise = NoiseTable::new(config.noise_table_size, 3);
+    let never = AtomicBool::new(false);
     let task = Probe {
         fail_above: f32::INFINITY,
     };
-    let state = EsState::new(&task, &config);
-    let indices = strategy.ask(&state, &noise);
-    let rollouts = evaluate(&task, &config, &state, &noise, &indices);
-    for p in 0..indices.len() {
-        let (plus, minus) = (rollouts[2 * p].fitness, rollouts[2 * p + 1].fitness);
+    let method = flat(&task, &config);
+    let state = method.initial_state();
+    let items = method.work(&state, &noise);
+    assert_eq!(items.len(), 200, "one work item per rollout");
+    let run = |method: &dyn Method| {
+        Threads::default()
+            .evaluate(method, &Generation::new(&state, &noise), &items, &never)
+            .expect("not cancelled")
+    };
+    let outcomes = run(&method);
+    for p in 0..items.len() / 2 {
+        let (plus, minus) = (outcomes[2 * p].fitness[0], outcomes[2 * p + 1].fitness[0]);
         assert!(
             ((plus + minus) / 2.0 - 1.0).abs() < 1e-6,
             "pair {p}: {plus} {minus}"
         );
-        let eps0 = f64::from(noise.slice(indices[p], 3)[0]);
+        let index = items[2 * p].perturbations[0].index;
+        assert_eq!(index, items[2 * p + 1].perturbations[0].index);
+        let eps0 = f64::from(noise.slice(index, 3)[0]);
         assert!((plus - 1.0 - 0.02 * eps0).abs() < 1e-6);
     }
     // A linear objective: the step raises θ0 and leaves the rest near.
-    let (next, m) = strategy.tell(&state, &noise, &indices, &rollouts);
-    assert!(next.theta[0] > state.theta[0]);
+    let (next, m) = method.fold(&state, &noise, &items, &outcomes);
+    assert!(next[0].theta[0] > state[0].theta[0]);
     assert_eq!(m.failed_rollouts, 0);
 
     let task = Probe { fail_above: 1.01 };
-    let rollouts = evaluate(&task, &config, &state, &noise, &indices);
-    let failed = rollouts.iter().filter(|r| r.failed).count() as u64;
+    let method = flat(&task, &config);
+    let outcomes = run(&method);
+    let failed = outcomes.iter().filter(|r| r.failed).count() as u64;
     assert!(failed > 0);
     assert!(
-        rollouts
+        outcomes
             .iter()
             .filter(|r| r.failed)
-            .all(|r| r.fitness.is_nan() && r.steps == 7)
+            .all(|r| r.fitness[0].is_nan() && r.steps == 7)
     );
-    let (next, m) = strategy.tell(&state, &noise, &indices, &rollouts);
+    let (next, m) = method.fold(&state, &noise, &items, &outcomes);
     assert_eq!(m.failed_rollouts, failed);
-    assert_eq!(next.failed_rollouts, failed);
+    assert_eq!(next[0].failed_rollouts, failed);
     // Failures rank lowest: the update now pushes θ0 down, away from them.
-    assert!(next.theta[0] < state.theta[0]);
-    assert!(m.fitness_max <= 1.01);
+    assert!(next[0].theta[0] < state[0].theta[0]);
+    assert!(m.networks[0].fitness_max <= 1.01);
+}
+
+/// A raised cancel flag stops a generation: no outcomes, no new state.
+#[test]
+fn a_cancelled_generation_gives_nothing() {
+    let task = CartPole::new(&[16], 200);
+    let method = flat(&task, &small_config());
+    let noise = method.strategy.noise_table();
+    let state = method.initial_state();
+    let cancelled = AtomicBool::new(true);
+    assert!(step(&method, &Threads::default(), &state, &noise, &cancelled).is_none());
 }
 
 #[test]

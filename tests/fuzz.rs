@@ -7,7 +7,7 @@
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
 use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
-use shes::env::{Mode, make};
+use shes::env::{Mode, Scenario};
 use shes::physics::{Base, PhysicsConfig, World};
 use shes::robot::{ANT_PARAMS, ANT_URDF, RobotModel};
 use shes::scene::{FLAGRUN_TOML, GATHER_TOML, MAZE_TOML, Scene};
@@ -117,7 +117,7 @@ fn quiet_panics() {
 fn use_scene(text: &str) -> Result<(), String> {
     let scene = Scene::parse(text, "fuzz.toml").map_err(|e| e.to_string())?;
     let robot = RobotModel::ant().unwrap();
-    let mut env = make(&scene, &robot, &PhysicsConfig::default(), Mode::Training);
+    let mut env = Scenario::new(scene.clone(), robot.clone()).env(Mode::Training);
     env.reset(3);
     let zeros = vec![0.0; env.action_size()];
     for _ in 0..3 {

@@ -103,11 +103,6 @@ impl AntGather {
         env
     }
 
-    /// The objects of this episode (eaten ones keep their place, marked).
-    pub fn objects(&self) -> &[Object] {
-        &self.objects
-    }
-
     /// Places the episode's objects: uniform in the spawn square, rejected
     /// near the start.
     fn place_objects(&mut self, rng: &mut Xoshiro256PlusPlus) {
@@ -169,6 +164,11 @@ impl AntGather {
 }
 
 impl Env for AntGather {
+    /// The objects of this episode (eaten ones keep their place, marked).
+    fn objects(&self) -> &[Object] {
+        &self.objects
+    }
+
     fn obs_size(&self) -> usize {
         self.obs.len()
     }

@@ -6,8 +6,9 @@
 //! - [`flagrun::AntFlagrun`]: walk to a flag that keeps moving (the
 //!   primitives' pre-training task).
 //! - [`TimeLimit`]: the episode limit (truncation, not termination), a
-//!   wrapper as lifecycle concerns are; [`make`] builds a scene's env with
-//!   its limit.
+//!   wrapper as lifecycle concerns are; [`Scenario::env`] builds a scene's
+//!   env with its limit.
+//! - [`episode`]: the one episode loop, an [`episode::Agent`] acting.
 //!
 //! Each env's module doc is its specification. Envs are `Send`, own their
 //! buffers and reuse them: a step allocates nothing of ours (Rapier's step
@@ -15,6 +16,7 @@
 //! an episode depends only on its seed and actions.
 
 pub mod body;
+pub mod episode;
 pub mod flagrun;
 pub mod gather;
 pub mod goal;
@@ -88,6 +90,10 @@ pub trait Env: Send {
     fn targets(&self) -> Vec<[f64; 2]> {
         Vec::new()
     }
+    /// Gather's apples and bombs (eaten ones marked), for pictures.
+    fn objects(&self) -> &[gather::Object] {
+        &[]
+    }
 }
 
 /// Ends episodes after `limit` steps with `truncated = true`.
@@ -130,6 +136,9 @@ impl<E: Env> Env for TimeLimit<E> {
     fn targets(&self) -> Vec<[f64; 2]> {
         self.env.targets()
     }
+    fn objects(&self) -> &[gather::Object] {
+        self.env.objects()
+    }
 }
 
 /// Training (random targets) or the evaluation protocol (the maze's fixed
@@ -140,26 +149,71 @@ pub enum Mode {
     Evaluation,
 }
 
-/// The env of `scene`, wrapped in its episode limit.
-pub fn make(
-    scene: &Scene,
-    robot: &RobotModel,
-    physics: &PhysicsConfig,
-    mode: Mode,
-) -> Box<dyn Env> {
-    match scene {
-        Scene::Maze(m) => Box::new(TimeLimit::new(
-            maze::AntMaze::new(m.clone(), robot.clone(), physics.clone(), mode),
-            m.episode_steps,
-        )),
-        Scene::Gather(g) => Box::new(TimeLimit::new(
-            gather::AntGather::new(g.clone(), robot.clone(), physics.clone()),
-            g.episode_steps,
-        )),
-        Scene::Flagrun(f) => Box::new(TimeLimit::new(
-            flagrun::AntFlagrun::new(f.clone(), robot.clone(), physics.clone()),
-            f.episode_steps,
-        )),
+/// What every env is built from: a scene, a robot and the physics
+/// settings. The one place envs are made ([`Scenario::env`]).
+#[derive(Clone, Debug)]
+pub struct Scenario {
+    pub scene: Scene,
+    pub robot: RobotModel,
+    pub physics: PhysicsConfig,
+}
+
+impl Scenario {
+    /// `scene` with `robot` on the default physics.
+    pub fn new(scene: Scene, robot: RobotModel) -> Scenario {
+        Scenario {
+            scene,
+            robot,
+            physics: PhysicsConfig::default(),
+        }
+    }
+
+    /// The scene's env, wrapped in its episode limit.
+    pub fn env(&self, mode: Mode) -> Box<dyn Env> {
+        let (robot, physics) = (self.robot.clone(), self.physics.clone());
+        match &self.scene {
+            Scene::Maze(m) => Box::new(TimeLimit::new(
+                maze::AntMaze::new(m.clone(), robot, physics, mode),
+                m.episode_steps,
+            )),
+            Scene::Gather(g) => Box::new(TimeLimit::new(
+                gather::AntGather::new(g.clone(), robot, physics),
+                g.episode_steps,
+            )),
+            Scene::Flagrun(f) => Box::new(TimeLimit::new(
+                flagrun::AntFlagrun::new(f.clone(), robot, physics),
+                f.episode_steps,
+            )),
+        }
+    }
+
+    /// An episode's evaluation score: Gather apples − bombs, Maze success,
+    /// Flagrun the share of its flags reached.
+    pub fn score(&self, last: &Info) -> f64 {
+        match self.scene {
+            Scene::Gather(_) => f64::from(last.apples) - f64::from(last.bombs),
+            Scene::Maze(_) => f64::from(u8::from(last.success)),
+            Scene::Flagrun(_) => f64::from(last.goals_reached) / f64::from(last.goals_set.max(1)),
+        }
+    }
+
+    /// What [`Scenario::score`] measures, in words.
+    pub fn score_meaning(&self) -> &'static str {
+        match self.scene {
+            Scene::Gather(_) => "apples - bombs",
+            Scene::Maze(_) => "success rate at the evaluation target",
+            Scene::Flagrun(_) => "share of flags reached",
+        }
+    }
+
+    /// Gather: an episode's score as the authors' code reports it (Table 1),
+    /// the best running total of apples − bombs. `None` for the others,
+    /// whose score is the same either way.
+    pub fn score_best(&self, last: &Info) -> Option<f64> {
+        match self.scene {
+            Scene::Gather(_) => Some(last.best_total as f64),
+            Scene::Maze(_) | Scene::Flagrun(_) => None,
+        }
     }
 }
 

@@ -1,13 +1,15 @@
-//! The S-ES strategy: configuration apart from state, `ask` and `tell`.
+//! The S-ES strategy: configuration apart from state, drawing noise
+//! indices and taking the update.
 //!
-//! One generation: [`Strategy::ask`] draws `population / 2` noise indices;
-//! the rollouts θ + σε and θ − σε of each are evaluated
-//! ([`super::task::evaluate`]); [`Strategy::tell`] ranks all returns
-//! jointly (centred ranks), estimates g = Σ_pairs (r⁺ − r⁻) ε / N with N the
-//! number of rollouts, and takes an Adam step on (l2·θ − g), so θ climbs the
-//! fitness. Observation statistics seen by the generation are merged after
-//! the update. Randomness is a function of (seed, generation): the state
-//! needs no generator, and a resumed run draws what an unbroken one would.
+//! One generation of flat S-ES ([`super::method::FlatEs`]): [`Strategy::ask`]
+//! draws `population / 2` noise indices; the rollouts θ + σε and θ − σε of
+//! each are run; all returns are ranked jointly (centred ranks), g =
+//! Σ_pairs (r⁺ − r⁻) ε / N with N the number of rollouts, and
+//! [`Strategy::apply_gradient`] takes an Adam step on (l2·θ − g), so θ
+//! climbs the fitness. Observation statistics seen by the generation are
+//! merged after the update. Randomness is a function of (seed, generation):
+//! the state needs no generator, and a resumed run draws what an unbroken
+//! one would.
 
 use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 use rayon::prelude::*;
@@ -15,8 +17,6 @@ use serde::{Deserialize, Serialize};
 
 use super::adam::{AdamConfig, AdamState};
 use super::noise::{self, NoiseTable, derive_seed};
-use super::shaping::centred_ranks;
-use super::task::{Rollout, Tally, Task, evaluate};
 use crate::policy::ObsStats;
 
 /// S-ES hyper-parameters; defaults are the paper's (appendix A.2.2).
@@ -152,68 +152,6 @@ impl EsState {
             failed_rollouts: 0,
         }
     }
-
-    /// The start of a run on `task`.
-    pub fn new<T: Task>(task: &T, config: &EsConfig) -> EsState {
-        let theta = task.initial_params(derive_seed(config.seed, 0x1417));
-        assert_eq!(
-            theta.len(),
-            task.num_params(),
-            "a task's initial_params must have num_params values"
-        );
-        EsState {
-            adam: AdamState::new(theta.len()),
-            theta,
-            obs: ObsStats::new(task.obs_dim()),
-            generation: 0,
-            env_steps: 0,
-            failed_rollouts: 0,
-        }
-    }
-}
-
-/// What one generation did.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct Metrics {
-    /// The generation just completed (1 for the first).
-    pub generation: u64,
-    pub env_steps: u64,
-    pub generation_env_steps: u64,
-    /// Over the rollouts that did not fail (NaN if all failed).
-    pub fitness_mean: f64,
-    pub fitness_max: f64,
-    pub fitness_min: f64,
-    pub failed_rollouts: u64,
-    pub grad_norm: f64,
-    /// ‖θ‖ after the update, and ‖Δθ‖ of the update.
-    pub theta_norm: f64,
-    pub step_norm: f64,
-    /// The rollouts' diagnostics, summed.
-    pub tally: Tally,
-}
-
-/// ‖a‖ and ‖a − b‖ (in f64).
-pub fn norm_and_distance(a: &[f32], b: &[f32]) -> (f64, f64) {
-    let (mut norm, mut distance) = (0.0, 0.0);
-    for (&x, &y) in a.iter().zip(b) {
-        let (x, y) = (f64::from(x), f64::from(y));
-        norm += x * x;
-        distance += (x - y) * (x - y);
-    }
-    (norm.sqrt(), distance.sqrt())
-}
-
-/// Mean, max and min of the finite values (NaN for all three if none).
-pub fn fitness_summary(fitness: &[f64]) -> (f64, f64, f64) {
-    let ok: Vec<f64> = fitness.iter().copied().filter(|f| f.is_finite()).collect();
-    if ok.is_empty() {
-        return (f64::NAN, f64::NAN, f64::NAN);
-    }
-    (
-        ok.iter().sum::<f64>() / ok.len() as f64,
-        ok.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-        ok.iter().copied().fold(f64::INFINITY, f64::min),
-    )
 }
 
 /// The strategy: an immutable configuration.
@@ -249,62 +187,9 @@ impl Strategy {
             .collect()
     }
 
-    /// The state after a generation whose rollouts (in rollout order: +, −
-    /// of each pair) gave `rollouts`.
-    pub fn tell(
-        &self,
-        state: &EsState,
-        noise: &NoiseTable,
-        indices: &[usize],
-        rollouts: &[Rollout],
-    ) -> (EsState, Metrics) {
-        assert_eq!(rollouts.len(), 2 * indices.len(), "two rollouts per pair");
-        let fitness: Vec<f64> = rollouts.iter().map(|r| r.fitness).collect();
-        let ranks = centred_ranks(&fitness);
-        let scale = 1.0 / rollouts.len() as f32;
-        let weighted: Vec<(usize, f32)> = indices
-            .iter()
-            .enumerate()
-            .map(|(p, &index)| (index, (ranks[2 * p] - ranks[2 * p + 1]) as f32 * scale))
-            .collect();
-        let mut next = state.clone();
-        let grad_norm = self.apply_gradient(&mut next, noise, &weighted);
-        for r in rollouts {
-            if let Some(obs) = &r.obs {
-                next.obs.merge(obs);
-            }
-        }
-        let generation_env_steps: u64 = rollouts.iter().map(|r| r.steps).sum();
-        let failed = rollouts.iter().filter(|r| r.failed).count() as u64;
-        next.generation += 1;
-        next.env_steps += generation_env_steps;
-        next.failed_rollouts += failed;
-
-        let (mean, max, min) = fitness_summary(&fitness);
-        let (theta_norm, step_norm) = norm_and_distance(&next.theta, &state.theta);
-        let mut tally = Tally::default();
-        for r in rollouts {
-            tally.add(&r.tally);
-        }
-        let metrics = Metrics {
-            generation: next.generation,
-            env_steps: next.env_steps,
-            generation_env_steps,
-            fitness_mean: mean,
-            fitness_max: max,
-            fitness_min: min,
-            failed_rollouts: failed,
-            grad_norm,
-            theta_norm,
-            step_norm,
-            tally,
-        };
-        (next, metrics)
-    }
-
     /// The Adam step on l2·θ − g with g = Σ wᵢ εᵢ over `weighted` (noise
     /// index, weight) pairs, weights already divided by the number of
-    /// rollouts; returns |l2·θ − g|. The mirrored [`Strategy::tell`] and the
+    /// rollouts; returns |l2·θ − g|. Flat S-ES's mirrored pairs and the
     /// hierarchy's groups of four both update through here.
     pub fn apply_gradient(
         &self,
@@ -339,17 +224,5 @@ impl Strategy {
             .adam
             .step(&self.config.adam(), &mut state.theta, &direction);
         grad_norm
-    }
-
-    /// ask, evaluate on the current rayon pool, tell.
-    pub fn step<T: Task>(
-        &self,
-        task: &T,
-        state: &EsState,
-        noise: &NoiseTable,
-    ) -> (EsState, Metrics) {
-        let indices = self.ask(state, noise);
-        let rollouts = evaluate(task, &self.config, state, noise, &indices);
-        self.tell(state, noise, &indices, &rollouts)
     }
 }

@@ -22,20 +22,19 @@
 //! - **Primitive reward** each step: 1 − d_t/d_c + (1 if d_t < 1 else 0)
 //!   ([`crate::env::goal::walk_reward`], Flagrun's reward too).
 //!
-//! [`run_episode`] runs one episode of the hierarchy; [`shes`] co-evolves
+//! [`HierarchyAgent`] acts in an env ([`run_episode`]: one episode); [`shes`] co-evolves
 //! the two networks.
 
 pub mod shes;
 
-use rand::{SeedableRng, rngs::Xoshiro256PlusPlus};
 use serde::{Deserialize, Serialize};
 
 use std::ops::Range;
 
+use crate::env::episode::{self, Agent, EpisodeEnd};
 use crate::env::goal::{REACH_RADIUS, bearing_inputs, progress, walk_reward};
 use crate::env::{Env, distance_2d};
 use crate::es::Tally;
-use crate::policy::mlp::standard_normal;
 use crate::policy::{Init, Mlp, MlpScratch, ObsNorm, ObsStats};
 
 /// Inputs the goal encoding adds in front of the env observation.
@@ -202,25 +201,21 @@ impl Hierarchy {
     }
 }
 
-/// One episode's totals.
+/// One episode of the hierarchy.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct EpisodeOutcome {
-    /// The env's return (the controller's fitness).
-    pub env_return: f64,
+    /// The env's side: its return (the controller's fitness), steps, how
+    /// it ended.
+    pub end: EpisodeEnd,
     /// The primitive's return.
     pub primitive_return: f64,
-    pub steps: u64,
-    /// The physics failed: the rollout ranks lowest.
-    pub failed: bool,
     /// Its diagnostics: whether the env ended it early (a fall), the goals
     /// the controller set and those the torso came within 1 m of, their
     /// distances and progress, the controller's saturated outputs.
     pub tally: Tally,
-    /// The last step's info (the evaluation score reads it).
-    pub last: crate::env::Info,
 }
 
-/// Parameters, frozen statistics and scratch for running the hierarchy.
+/// Parameters and frozen statistics of both networks.
 pub struct Policies<'a> {
     pub controller: &'a [f32],
     pub primitive: &'a [f32],
@@ -228,17 +223,14 @@ pub struct Policies<'a> {
     pub primitive_norm: &'a ObsNorm,
 }
 
-/// Reusable buffers for [`run_episode`].
+/// Reusable buffers for [`HierarchyAgent`].
 pub struct Scratch {
     controller: MlpScratch,
     primitive: MlpScratch,
-    env_obs: Vec<f32>,
     ctrl_in: Vec<f32>,
     ctrl_out: Vec<f32>,
     prim_raw: Vec<f32>,
     prim_in: Vec<f32>,
-    torques: Vec<f32>,
-    action: Vec<f64>,
 }
 
 impl Scratch {
@@ -246,13 +238,10 @@ impl Scratch {
         Scratch {
             controller: h.controller.scratch(),
             primitive: h.primitive.scratch(),
-            env_obs: vec![0.0; h.controller.inputs()],
             ctrl_in: vec![0.0; h.controller.inputs()],
             ctrl_out: vec![0.0; h.controller.outputs()],
             prim_raw: vec![0.0; h.primitive.inputs()],
             prim_in: vec![0.0; h.primitive.inputs()],
-            torques: vec![0.0; h.primitive.outputs()],
-            action: vec![0.0; h.primitive.outputs()],
         }
     }
 }
@@ -263,22 +252,6 @@ pub struct ObsSinks<'a> {
     pub primitive: &'a mut ObsStats,
 }
 
-/// What a watcher of an episode hears (for pictures).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Event {
-    /// The controller set `target` (absolute) with the torso at `torso`.
-    Goal {
-        step: u64,
-        torso: [f64; 2],
-        target: [f64; 2],
-    },
-    /// The torso at reset and after every step.
-    Moved { torso: [f64; 2] },
-}
-
-/// Receives an episode's [`Event`]s.
-pub type Watcher<'a> = &'a mut dyn FnMut(Event);
-
 /// The goal the controller set, as the episode follows it.
 struct Goal {
     target: [f64; 2],
@@ -288,8 +261,140 @@ struct Goal {
     reached: bool,
 }
 
+/// The hierarchy as an [`Agent`]: a controller step every `interval`
+/// steps, the primitive's torques every step, the primitive's reward and
+/// the goal diagnostics kept along the way.
+pub struct HierarchyAgent<'a> {
+    h: &'a Hierarchy,
+    policies: &'a Policies<'a>,
+    scratch: &'a mut Scratch,
+    sinks: Option<ObsSinks<'a>>,
+    /// Each goal set: (torso when set, absolute target), when recording.
+    goals: Option<&'a mut Vec<([f64; 2], [f64; 2])>>,
+    goal: Option<Goal>,
+    steps: u64,
+    primitive_return: f64,
+    tally: Tally,
+}
+
+impl<'a> HierarchyAgent<'a> {
+    pub fn new(
+        h: &'a Hierarchy,
+        policies: &'a Policies<'a>,
+        scratch: &'a mut Scratch,
+        sinks: Option<ObsSinks<'a>>,
+        goals: Option<&'a mut Vec<([f64; 2], [f64; 2])>>,
+    ) -> Self {
+        HierarchyAgent {
+            h,
+            policies,
+            scratch,
+            sinks,
+            goals,
+            goal: None,
+            steps: 0,
+            primitive_return: 0.0,
+            tally: Tally::default(),
+        }
+    }
+
+    /// The episode's outcome, once `end` says how it ended.
+    pub fn finish(mut self, end: EpisodeEnd) -> EpisodeOutcome {
+        self.close_goal();
+        self.tally.terminated = u64::from(end.terminated);
+        EpisodeOutcome {
+            end,
+            primitive_return: self.primitive_return,
+            tally: self.tally,
+        }
+    }
+
+    /// Counts the progress of the goal being left.
+    fn close_goal(&mut self) {
+        if let Some(g) = &self.goal {
+            self.tally.goal_progress_sum += progress(g.d, g.d_c);
+        }
+    }
+
+    /// A controller step: the goal it sets from the env observation `obs`.
+    fn set_goal(&mut self, obs: &[f32], torso: [f64; 2], yaw: f64) -> Goal {
+        let (h, s) = (self.h, &mut *self.scratch);
+        if let Some(sinks) = self.sinks.as_mut() {
+            sinks.controller.push(obs);
+        }
+        self.policies.controller_norm.apply(obs, &mut s.ctrl_in);
+        h.controller.forward(
+            self.policies.controller,
+            &s.ctrl_in,
+            &mut s.controller,
+            &mut s.ctrl_out,
+        );
+        let scale = match h.kind {
+            ControllerKind::Direct => h.distance as f32,
+            ControllerKind::Onehot => 1.0,
+        };
+        let tally = &mut self.tally;
+        tally.controller_outputs += s.ctrl_out.len() as u64;
+        tally.controller_saturated +=
+            s.ctrl_out.iter().filter(|o| o.abs() > 0.99 * scale).count() as u64;
+        let rel = h.goal(&s.ctrl_out, yaw);
+        let d_c = (rel[0] * rel[0] + rel[1] * rel[1]).sqrt();
+        tally.goals_set += 1;
+        tally.goal_distance_sum += d_c;
+        let target = [torso[0] + rel[0], torso[1] + rel[1]];
+        if let Some(goals) = self.goals.as_mut() {
+            goals.push((torso, target));
+        }
+        Goal {
+            target,
+            d_c,
+            d: d_c,
+            reached: false,
+        }
+    }
+}
+
+impl Agent for HierarchyAgent<'_> {
+    fn act(&mut self, obs: &[f32], torso: [f64; 2], yaw: f64, action: &mut [f32]) {
+        if self.steps.is_multiple_of(self.h.interval) {
+            self.close_goal();
+            self.goal = Some(self.set_goal(obs, torso, yaw));
+        }
+        self.steps += 1;
+        let (h, s) = (self.h, &mut *self.scratch);
+        let g = self.goal.as_ref().expect("set at step 0");
+        let (goal_inputs, robot) = s.prim_raw.split_at_mut(GOAL_INPUTS);
+        h.encode(torso, yaw, g.target, g.d_c, goal_inputs);
+        robot.copy_from_slice(&obs[h.primitive_obs.clone()]);
+        if let Some(sinks) = self.sinks.as_mut() {
+            sinks.primitive.push(&s.prim_raw);
+        }
+        self.policies
+            .primitive_norm
+            .apply(&s.prim_raw, &mut s.prim_in);
+        h.primitive.forward(
+            self.policies.primitive,
+            &s.prim_in,
+            &mut s.primitive,
+            action,
+        );
+    }
+
+    fn moved(&mut self, torso: [f64; 2]) {
+        let g = self.goal.as_mut().expect("set at step 0");
+        g.d = distance_2d(torso, g.target);
+        self.primitive_return += walk_reward(g.d, g.d_c);
+        if g.d < REACH_RADIUS && !g.reached {
+            g.reached = true;
+            self.tally.goals_reached += 1;
+        }
+    }
+}
+
 /// Runs one episode of the hierarchy in `env` from `seed`; `action_noise`
-/// is the standard deviation of the noise added to each torque.
+/// is the standard deviation of the noise added to each torque. Records
+/// observations into `sinks`, the goals set into `goals` and the torso's
+/// path into `path`, each when given.
 #[allow(clippy::too_many_arguments)]
 pub fn run_episode(
     h: &Hierarchy,
@@ -298,136 +403,13 @@ pub fn run_episode(
     seed: u64,
     action_noise: f32,
     scratch: &mut Scratch,
-    mut sinks: Option<ObsSinks>,
-    mut watcher: Option<Watcher>,
+    sinks: Option<ObsSinks>,
+    goals: Option<&mut Vec<([f64; 2], [f64; 2])>>,
+    path: Option<&mut Vec<[f64; 2]>>,
 ) -> EpisodeOutcome {
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(crate::es::noise::derive_seed(seed, 0xAC71));
-    let mut out = EpisodeOutcome::default();
-    let mut goal: Option<Goal> = None;
-    scratch.env_obs.copy_from_slice(env.reset(seed));
-    let (mut torso3, mut yaw) = env.torso_pose();
-    if let Some(w) = watcher.as_mut() {
-        w(Event::Moved {
-            torso: [torso3[0], torso3[1]],
-        });
-    }
-    loop {
-        let torso = [torso3[0], torso3[1]];
-        if out.steps.is_multiple_of(h.interval) {
-            if let Some(g) = &goal {
-                out.tally.goal_progress_sum += progress(g.d, g.d_c);
-            }
-            let next = set_goal(h, policies, scratch, &mut out, sinks.as_mut(), torso, yaw);
-            if let Some(w) = watcher.as_mut() {
-                w(Event::Goal {
-                    step: out.steps,
-                    torso,
-                    target: next.target,
-                });
-            }
-            goal = Some(next);
-        }
-        let g = goal.as_mut().expect("set at step 0");
-        let (goal_inputs, robot) = scratch.prim_raw.split_at_mut(GOAL_INPUTS);
-        h.encode(torso, yaw, g.target, g.d_c, goal_inputs);
-        robot.copy_from_slice(&scratch.env_obs[h.primitive_obs.clone()]);
-        if let Some(s) = sinks.as_mut() {
-            s.primitive.push(&scratch.prim_raw);
-        }
-        policies
-            .primitive_norm
-            .apply(&scratch.prim_raw, &mut scratch.prim_in);
-        h.primitive.forward(
-            policies.primitive,
-            &scratch.prim_in,
-            &mut scratch.primitive,
-            &mut scratch.torques,
-        );
-        for (a, &t) in scratch.action.iter_mut().zip(&scratch.torques) {
-            let noise = if action_noise > 0.0 {
-                action_noise * standard_normal(&mut rng)
-            } else {
-                0.0
-            };
-            *a = f64::from(t + noise);
-        }
-        let step = env.step(&scratch.action);
-        out.steps += 1;
-        out.last = step.info;
-        if step.info.failed {
-            out.failed = true;
-            break;
-        }
-        out.env_return += step.reward;
-        torso3 = step.info.torso;
-        yaw = step.info.yaw;
-        if let Some(w) = watcher.as_mut() {
-            w(Event::Moved {
-                torso: [torso3[0], torso3[1]],
-            });
-        }
-        g.d = distance_2d([torso3[0], torso3[1]], g.target);
-        out.primitive_return += walk_reward(g.d, g.d_c);
-        if g.d < REACH_RADIUS && !g.reached {
-            g.reached = true;
-            out.tally.goals_reached += 1;
-        }
-        if step.terminated || step.truncated {
-            out.tally.terminated = u64::from(step.terminated);
-            break;
-        }
-        scratch.env_obs.copy_from_slice(step.obs);
-    }
-    if let Some(g) = &goal {
-        out.tally.goal_progress_sum += progress(g.d, g.d_c);
-    }
-    out
-}
-
-/// A controller step: the goal it sets from the env observation in
-/// `scratch`, counted into `out`.
-fn set_goal(
-    h: &Hierarchy,
-    policies: &Policies,
-    scratch: &mut Scratch,
-    out: &mut EpisodeOutcome,
-    sinks: Option<&mut ObsSinks>,
-    torso: [f64; 2],
-    yaw: f64,
-) -> Goal {
-    if let Some(s) = sinks {
-        s.controller.push(&scratch.env_obs);
-    }
-    policies
-        .controller_norm
-        .apply(&scratch.env_obs, &mut scratch.ctrl_in);
-    h.controller.forward(
-        policies.controller,
-        &scratch.ctrl_in,
-        &mut scratch.controller,
-        &mut scratch.ctrl_out,
-    );
-    let scale = match h.kind {
-        ControllerKind::Direct => h.distance as f32,
-        ControllerKind::Onehot => 1.0,
-    };
-    let tally = &mut out.tally;
-    tally.controller_outputs += scratch.ctrl_out.len() as u64;
-    tally.controller_saturated += scratch
-        .ctrl_out
-        .iter()
-        .filter(|o| o.abs() > 0.99 * scale)
-        .count() as u64;
-    let rel = h.goal(&scratch.ctrl_out, yaw);
-    let d_c = (rel[0] * rel[0] + rel[1] * rel[1]).sqrt();
-    tally.goals_set += 1;
-    tally.goal_distance_sum += d_c;
-    Goal {
-        target: [torso[0] + rel[0], torso[1] + rel[1]],
-        d_c,
-        d: d_c,
-        reached: false,
-    }
+    let mut agent = HierarchyAgent::new(h, policies, scratch, sinks, goals);
+    let end = episode::run(env, &mut agent, seed, action_noise, path);
+    agent.finish(end)
 }
 
 #[cfg(test)]

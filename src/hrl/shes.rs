@@ -12,69 +12,18 @@
 //! Randomness derives from (seed, generation, rollout, episode) and results
 //! are gathered in rollout order, so any thread count gives the same bits.
 
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
-use rayon::prelude::*;
-use serde::Serialize;
 
-use super::{EpisodeOutcome, Hierarchy, ObsSinks, Policies, Scratch, run_episode};
+use super::{Hierarchy, ObsSinks, Policies, Scratch, run_episode};
 use crate::env::Env;
+use crate::es::method::{Generation, Method, Metrics, Worker, finish_generation, ranks_of};
 use crate::es::noise::{NoiseTable, derive_seed};
-use crate::es::shaping::centred_ranks;
-use crate::es::strategy::{fitness_summary, norm_and_distance};
-use crate::es::task::{episode_seed, records_obs};
+use crate::es::strategy::ConfigError;
+use crate::es::work::{Outcome, Perturbation, WorkItem};
 use crate::es::{EsConfig, EsState, Strategy, Tally};
 use crate::policy::ObsStats;
-
-/// Both networks' states.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ShesState {
-    pub controller: EsState,
-    pub primitive: EsState,
-}
-
-impl ShesState {
-    pub fn generation(&self) -> u64 {
-        self.controller.generation
-    }
-
-    pub fn env_steps(&self) -> u64 {
-        self.controller.env_steps
-    }
-}
-
-/// One rollout of a generation.
-#[derive(Clone, Debug)]
-pub struct ShesRollout {
-    pub controller_fitness: f64,
-    pub primitive_fitness: f64,
-    pub steps: u64,
-    pub failed: bool,
-    /// Its finished episodes' diagnostics.
-    pub tally: Tally,
-    pub controller_obs: Option<ObsStats>,
-    pub primitive_obs: Option<ObsStats>,
-}
-
-/// What one generation did.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct ShesMetrics {
-    pub generation: u64,
-    pub env_steps: u64,
-    pub generation_env_steps: u64,
-    pub controller_fitness_mean: f64,
-    pub controller_fitness_max: f64,
-    pub primitive_fitness_mean: f64,
-    pub primitive_fitness_max: f64,
-    pub failed_rollouts: u64,
-    /// The rollouts' diagnostics, summed (goals reached: torso within 1 m).
-    pub tally: Tally,
-    /// ‖θ‖ after the update and ‖Δθ‖ of it: controller, primitive.
-    pub theta_norms: [f64; 2],
-    pub step_norms: [f64; 2],
-}
 
 /// The co-evolution: the hierarchy's shape, the ES settings of each
 /// network (the same but for the learning rate), and how to make an env.
@@ -84,18 +33,12 @@ pub struct Shes<F> {
     /// The primitive's settings; `None`: frozen (no updates, no statistics).
     pub primitive_strategy: Option<Strategy>,
     pub make_env: F,
-    /// Episodes finished in the generation under way (for progress).
-    pub episodes_done: Arc<AtomicU64>,
 }
 
 impl<F: Fn() -> Box<dyn Env> + Sync> Shes<F> {
-    pub fn new(
-        hierarchy: Hierarchy,
-        config: EsConfig,
-        make_env: F,
-    ) -> Result<Self, crate::es::strategy::ConfigError> {
+    pub fn new(hierarchy: Hierarchy, config: EsConfig, make_env: F) -> Result<Self, ConfigError> {
         if !config.population.is_multiple_of(4) {
-            return Err(crate::es::strategy::ConfigError {
+            return Err(ConfigError {
                 field: "policies",
                 message: "SHES runs groups of four rollouts: must be a multiple of 4".into(),
             });
@@ -105,18 +48,13 @@ impl<F: Fn() -> Box<dyn Env> + Sync> Shes<F> {
             primitive_strategy: Some(Strategy::new(config.clone())?),
             strategy: Strategy::new(config)?,
             make_env,
-            episodes_done: Arc::new(AtomicU64::new(0)),
         })
     }
 
     /// The same co-evolution with its own learning rate per network; a rate
     /// of 0 freezes that network's parameters and statistics (the primitive
     /// only: a frozen controller would make the hierarchy a fixed policy).
-    pub fn with_learning_rates(
-        self,
-        controller: f32,
-        primitive: f32,
-    ) -> Result<Self, crate::es::strategy::ConfigError> {
+    pub fn with_learning_rates(self, controller: f32, primitive: f32) -> Result<Self, ConfigError> {
         let with_lr = |lr: f32| {
             Strategy::new(EsConfig {
                 lr,
@@ -124,7 +62,7 @@ impl<F: Fn() -> Box<dyn Env> + Sync> Shes<F> {
             })
         };
         let rename = |field: &'static str| {
-            move |e: crate::es::strategy::ConfigError| crate::es::strategy::ConfigError {
+            move |e: ConfigError| ConfigError {
                 field,
                 message: e.message,
             }
@@ -144,246 +82,195 @@ impl<F: Fn() -> Box<dyn Env> + Sync> Shes<F> {
         &self.strategy.config
     }
 
-    /// The start of a run.
-    pub fn initial_state(&self) -> ShesState {
-        let seed = self.config().seed;
-        let h = &self.hierarchy;
-        ShesState {
-            controller: EsState::from_params(
-                h.controller.init(h.init, derive_seed(seed, 0xC0)),
-                h.controller.inputs(),
-            ),
-            primitive: EsState::from_params(
-                h.primitive.init(h.init, derive_seed(seed, 0x9E)),
-                h.primitive.inputs(),
-            ),
-        }
-    }
-
     /// (controller, primitive) noise indices of each group of the next
     /// generation, drawn independently.
-    pub fn ask(&self, state: &ShesState, noise: &NoiseTable) -> Vec<(usize, usize)> {
-        let bound_c = noise.index_bound(state.controller.theta.len());
-        let bound_p = noise.index_bound(state.primitive.theta.len());
+    fn ask(&self, state: &[EsState], noise: &NoiseTable) -> Vec<(usize, usize)> {
+        let bound_c = noise.index_bound(state[0].theta.len());
+        let bound_p = noise.index_bound(state[1].theta.len());
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(derive_seed(
             self.config().seed ^ 0x5E5,
-            state.generation(),
+            state[0].generation,
         ));
         (0..self.config().population / 4)
             .map(|_| (rng.random_range(0..bound_c), rng.random_range(0..bound_p)))
             .collect()
     }
+}
 
-    /// Runs every rollout of a generation on the current rayon pool, in
-    /// rollout order; `None` if `cancel` was raised meanwhile.
-    pub fn evaluate(
-        &self,
-        state: &ShesState,
-        noise: &NoiseTable,
-        groups: &[(usize, usize)],
-        cancel: &AtomicBool,
-    ) -> Option<Vec<ShesRollout>> {
-        let controller_norm = state.controller.obs.normaliser();
-        let primitive_norm = state.primitive.obs.normaliser();
-        let rollouts: Vec<Option<ShesRollout>> = (0..4 * groups.len())
-            .into_par_iter()
-            .map_init(
-                || {
-                    (
-                        (self.make_env)(),
-                        Scratch::new(&self.hierarchy),
-                        Vec::new(),
-                        Vec::new(),
-                    )
-                },
-                |(env, scratch, ctrl_params, prim_params), k| {
-                    if cancel.load(Ordering::Relaxed) {
-                        return None;
-                    }
-                    let (gc, gp) = groups[k / 4];
-                    let sigma = self.config().sigma;
-                    let (sc, sp) = match k % 4 {
-                        0 => (sigma, sigma),
-                        1 => (sigma, -sigma),
-                        2 => (-sigma, sigma),
-                        _ => (-sigma, -sigma),
-                    };
-                    perturb(
-                        ctrl_params,
-                        &state.controller.theta,
-                        noise.slice(gc, state.controller.theta.len()),
-                        sc,
-                    );
-                    perturb(
-                        prim_params,
-                        &state.primitive.theta,
-                        noise.slice(gp, state.primitive.theta.len()),
-                        sp,
-                    );
-                    let policies = Policies {
-                        controller: ctrl_params,
-                        primitive: prim_params,
-                        controller_norm: &controller_norm,
-                        primitive_norm: &primitive_norm,
-                    };
-                    self.rollout(state, env.as_mut(), &policies, scratch, k, cancel)
-                },
-            )
-            .collect();
-        rollouts.into_iter().collect()
+/// The state is [controller, primitive].
+impl<F: Fn() -> Box<dyn Env> + Sync> Method for Shes<F> {
+    fn shapes(&self) -> Vec<(usize, usize)> {
+        let h = &self.hierarchy;
+        vec![
+            (h.controller.num_params(), h.controller.inputs()),
+            (h.primitive.num_params(), h.primitive.inputs()),
+        ]
     }
 
-    fn rollout(
-        &self,
-        state: &ShesState,
-        env: &mut dyn Env,
-        policies: &Policies,
-        scratch: &mut Scratch,
-        k: usize,
-        cancel: &AtomicBool,
-    ) -> Option<ShesRollout> {
-        let config = self.config();
-        let generation = state.generation();
-        let record = records_obs(config, generation, k as u64);
-        let mut ctrl_obs = record.then(|| ObsStats::zeros(self.hierarchy.controller.inputs()));
-        let mut prim_obs = record.then(|| ObsStats::zeros(self.hierarchy.primitive.inputs()));
-        let mut totals = EpisodeOutcome::default();
-        let mut tally = Tally::default();
-        for e in 0..config.episodes {
-            if cancel.load(Ordering::Relaxed) {
-                return None;
-            }
-            let sinks = match (ctrl_obs.as_mut(), prim_obs.as_mut()) {
-                (Some(controller), Some(primitive)) => Some(ObsSinks {
-                    controller,
-                    primitive,
-                }),
-                _ => None,
-            };
-            let seed = episode_seed(config.seed, generation, k as u64, e as u64);
-            let ep = run_episode(
-                &self.hierarchy,
-                env,
-                policies,
-                seed,
-                config.action_noise,
-                scratch,
-                sinks,
-                None,
-            );
-            self.episodes_done.fetch_add(1, Ordering::Relaxed);
-            totals.steps += ep.steps;
-            if ep.failed || !ep.env_return.is_finite() || !ep.primitive_return.is_finite() {
-                totals.failed = true;
-                break;
-            }
-            tally.add(&ep.tally);
-            tally.episodes += 1;
-            totals.env_return += ep.env_return;
-            totals.primitive_return += ep.primitive_return;
-        }
-        let n = config.episodes as f64;
-        Some(ShesRollout {
-            controller_fitness: if totals.failed {
-                f64::NAN
-            } else {
-                totals.env_return / n
-            },
-            primitive_fitness: if totals.failed {
-                f64::NAN
-            } else {
-                totals.primitive_return / n
-            },
-            steps: totals.steps,
-            failed: totals.failed,
-            tally,
-            controller_obs: if totals.failed { None } else { ctrl_obs },
-            primitive_obs: if totals.failed { None } else { prim_obs },
+    fn initial_state(&self) -> Vec<EsState> {
+        let seed = self.config().seed;
+        let h = &self.hierarchy;
+        vec![
+            EsState::from_params(
+                h.controller.init(h.init, derive_seed(seed, 0xC0)),
+                h.controller.inputs(),
+            ),
+            EsState::from_params(
+                h.primitive.init(h.init, derive_seed(seed, 0x9E)),
+                h.primitive.inputs(),
+            ),
+        ]
+    }
+
+    /// Groups of four: (c+, p+), (c+, p−), (c−, p+), (c−, p−).
+    fn work(&self, state: &[EsState], noise: &NoiseTable) -> Vec<WorkItem> {
+        let c = self.config();
+        let generation = state[0].generation;
+        let groups = self.ask(state, noise);
+        (0..4 * groups.len())
+            .map(|k| {
+                let (gc, gp) = groups[k / 4];
+                let (sc, sp) = match k % 4 {
+                    0 => (1.0, 1.0),
+                    1 => (1.0, -1.0),
+                    2 => (-1.0, 1.0),
+                    _ => (-1.0, -1.0),
+                };
+                let perturbations = vec![
+                    Perturbation {
+                        index: gc,
+                        sign: sc,
+                    },
+                    Perturbation {
+                        index: gp,
+                        sign: sp,
+                    },
+                ];
+                WorkItem::new(
+                    c.seed,
+                    generation,
+                    k as u64,
+                    c.episodes,
+                    c.obs_fraction,
+                    perturbations,
+                )
+            })
+            .collect()
+    }
+
+    fn worker(&self) -> Box<dyn Worker + '_> {
+        Box::new(ShesWorker {
+            shes: self,
+            env: (self.make_env)(),
+            scratch: Scratch::new(&self.hierarchy),
+            params: [Vec::new(), Vec::new()],
         })
     }
 
-    /// The state after a generation whose rollouts gave `rollouts`.
-    pub fn tell(
+    /// Each network ranked on its own fitness over all rollouts, weights
+    /// r1 + r2 − r3 − r4 (controller) and r1 + r3 − r2 − r4 (primitive).
+    fn fold(
         &self,
-        state: &ShesState,
+        state: &[EsState],
         noise: &NoiseTable,
-        groups: &[(usize, usize)],
-        rollouts: &[ShesRollout],
-    ) -> (ShesState, ShesMetrics) {
-        assert_eq!(rollouts.len(), 4 * groups.len(), "four rollouts per group");
-        let fc: Vec<f64> = rollouts.iter().map(|r| r.controller_fitness).collect();
-        let fp: Vec<f64> = rollouts.iter().map(|r| r.primitive_fitness).collect();
-        let (rc, rp) = (centred_ranks(&fc), centred_ranks(&fp));
-        let scale = 1.0 / rollouts.len() as f32;
-        let mut wc = Vec::with_capacity(groups.len());
-        let mut wp = Vec::with_capacity(groups.len());
-        for (g, &(ic, ip)) in groups.iter().enumerate() {
+        items: &[WorkItem],
+        outcomes: &[Outcome],
+    ) -> (Vec<EsState>, Metrics) {
+        assert_eq!(items.len(), outcomes.len(), "one outcome per item");
+        let (rc, rp) = (ranks_of(outcomes, 0), ranks_of(outcomes, 1));
+        let scale = 1.0 / outcomes.len() as f32;
+        let mut wc = Vec::with_capacity(items.len() / 4);
+        let mut wp = Vec::with_capacity(items.len() / 4);
+        for g in 0..items.len() / 4 {
             let [c1, c2, c3, c4] = [rc[4 * g], rc[4 * g + 1], rc[4 * g + 2], rc[4 * g + 3]];
             let [p1, p2, p3, p4] = [rp[4 * g], rp[4 * g + 1], rp[4 * g + 2], rp[4 * g + 3]];
-            wc.push((ic, (c1 + c2 - c3 - c4) as f32 * scale));
-            wp.push((ip, (p1 + p3 - p2 - p4) as f32 * scale));
+            let first = &items[4 * g].perturbations;
+            wc.push((first[0].index, (c1 + c2 - c3 - c4) as f32 * scale));
+            wp.push((first[1].index, (p1 + p3 - p2 - p4) as f32 * scale));
         }
-        let mut next = state.clone();
-        self.strategy
-            .apply_gradient(&mut next.controller, noise, &wc);
-        if let Some(p) = &self.primitive_strategy {
-            p.apply_gradient(&mut next.primitive, noise, &wp);
-        }
-        for r in rollouts {
-            if let Some(o) = &r.controller_obs {
-                next.controller.obs.merge(o);
-            }
-            if let (Some(o), Some(_)) = (&r.primitive_obs, &self.primitive_strategy) {
-                next.primitive.obs.merge(o);
-            }
-        }
-        let steps: u64 = rollouts.iter().map(|r| r.steps).sum();
-        let failed = rollouts.iter().filter(|r| r.failed).count() as u64;
-        for s in [&mut next.controller, &mut next.primitive] {
-            s.generation += 1;
-            s.env_steps += steps;
-            s.failed_rollouts += failed;
-        }
-        let mut tally = Tally::default();
-        for r in rollouts {
-            tally.add(&r.tally);
-        }
-        let (c_norm, c_step) = norm_and_distance(&next.controller.theta, &state.controller.theta);
-        let (p_norm, p_step) = norm_and_distance(&next.primitive.theta, &state.primitive.theta);
-        let (c_mean, c_max, _) = fitness_summary(&fc);
-        let (p_mean, p_max, _) = fitness_summary(&fp);
-        let metrics = ShesMetrics {
-            generation: next.generation(),
-            env_steps: next.env_steps(),
-            generation_env_steps: steps,
-            controller_fitness_mean: c_mean,
-            controller_fitness_max: c_max,
-            primitive_fitness_mean: p_mean,
-            primitive_fitness_max: p_max,
-            failed_rollouts: failed,
-            tally,
-            theta_norms: [c_norm, p_norm],
-            step_norms: [c_step, p_step],
+        let mut next = state.to_vec();
+        let grad_c = self.strategy.apply_gradient(&mut next[0], noise, &wc);
+        let grad_p = match &self.primitive_strategy {
+            Some(p) => p.apply_gradient(&mut next[1], noise, &wp),
+            None => 0.0,
         };
-        (next, metrics)
+        let frozen = [false, self.primitive_strategy.is_none()];
+        finish_generation(state, next, outcomes, &frozen, &[grad_c, grad_p])
     }
 
-    /// ask, evaluate, tell; `None` if cancelled.
-    pub fn step(
-        &self,
-        state: &ShesState,
-        noise: &NoiseTable,
-        cancel: &AtomicBool,
-    ) -> Option<(ShesState, ShesMetrics)> {
-        let groups = self.ask(state, noise);
-        self.episodes_done.store(0, Ordering::Relaxed);
-        let rollouts = self.evaluate(state, noise, &groups, cancel)?;
-        Some(self.tell(state, noise, &groups, &rollouts))
+    fn episodes_per_item(&self) -> usize {
+        self.config().episodes
     }
 }
 
-/// `out = theta + scale · eps`, reusing `out`'s allocation.
-fn perturb(out: &mut Vec<f32>, theta: &[f32], eps: &[f32], scale: f32) {
-    out.clear();
-    out.extend(theta.iter().zip(eps).map(|(t, e)| t + scale * e));
+/// A thread's env, buffers and perturbed parameters.
+struct ShesWorker<'a, F> {
+    shes: &'a Shes<F>,
+    env: Box<dyn Env>,
+    scratch: Scratch,
+    params: [Vec<f32>; 2],
+}
+
+impl<F: Fn() -> Box<dyn Env> + Sync> Worker for ShesWorker<'_, F> {
+    fn run(
+        &mut self,
+        generation: &Generation,
+        item: &WorkItem,
+        cancel: &AtomicBool,
+    ) -> Option<Outcome> {
+        let (h, config) = (&self.shes.hierarchy, self.shes.config());
+        for (n, params) in self.params.iter_mut().enumerate() {
+            generation.perturbed(n, item.perturbations[n], config.sigma, params);
+        }
+        let policies = Policies {
+            controller: &self.params[0],
+            primitive: &self.params[1],
+            controller_norm: &generation.norms[0],
+            primitive_norm: &generation.norms[1],
+        };
+        let mut obs = item.record_obs.then(|| {
+            [
+                ObsStats::zeros(h.controller.inputs()),
+                ObsStats::zeros(h.primitive.inputs()),
+            ]
+        });
+        let (mut env_total, mut primitive_total, mut steps) = (0.0, 0.0, 0);
+        let mut tally = Tally::default();
+        for &seed in &item.episode_seeds {
+            if cancel.load(Ordering::Relaxed) {
+                return None;
+            }
+            let sinks = obs.as_mut().map(|[controller, primitive]| ObsSinks {
+                controller,
+                primitive,
+            });
+            let ep = run_episode(
+                h,
+                self.env.as_mut(),
+                &policies,
+                seed,
+                config.action_noise,
+                &mut self.scratch,
+                sinks,
+                None,
+                None,
+            );
+            steps += ep.end.steps;
+            if ep.end.failed || !ep.end.env_return.is_finite() || !ep.primitive_return.is_finite() {
+                return Some(Outcome::failure(2, steps, tally));
+            }
+            tally.add(&ep.tally);
+            tally.episodes += 1;
+            env_total += ep.end.env_return;
+            primitive_total += ep.primitive_return;
+        }
+        let n = item.episode_seeds.len() as f64;
+        Some(Outcome {
+            fitness: vec![env_total / n, primitive_total / n],
+            steps,
+            failed: false,
+            tally,
+            obs: obs.into_iter().flatten().collect(),
+        })
+    }
 }

@@ -141,6 +141,16 @@ pub enum ConfigError {
 }
 
 impl TrainConfig {
+    /// `scene` with this config's episode length and `robot`, on the
+    /// default physics: what the run's envs are made of.
+    pub fn scenario(
+        &self,
+        scene: crate::scene::Scene,
+        robot: crate::robot::RobotModel,
+    ) -> crate::env::Scenario {
+        crate::env::Scenario::new(scene.with_episode_steps(self.episode_steps), robot)
+    }
+
     /// The ES settings both networks share.
     pub fn es(&self) -> EsConfig {
         EsConfig {

@@ -19,6 +19,7 @@
 
 pub mod chart;
 pub mod config;
+pub mod flat;
 pub mod learner;
 pub mod plot;
 
@@ -32,9 +33,11 @@ use anyhow::{Context, Result, bail};
 use serde::Serialize;
 
 pub use config::{Method, TrainConfig};
-pub use learner::{EvalReport, GenerationMetrics, Learner, LearnerState, Scenario};
+pub use learner::{EvalReport, GenerationMetrics, Learner};
 
-use crate::es::{NoiseTable, checkpoint};
+use crate::env::Scenario;
+use crate::es::evaluator::{self, Evaluator};
+use crate::es::{EsState, NoiseTable, checkpoint};
 use crate::robot::RobotFiles;
 use crate::scene::Scene;
 
@@ -73,9 +76,13 @@ pub struct Run {
     pub dir: PathBuf,
     pub config: TrainConfig,
     pub world: Scenario,
-    pub learner: Learner,
-    pub state: LearnerState,
+    pub learner: Box<dyn Learner>,
+    /// One state per network (SHES: controller, primitive).
+    pub state: Vec<EsState>,
     pub cancel: Arc<AtomicBool>,
+    /// Whether this process writes the folder (every process but MPI's
+    /// ranks other than 0, which train the same state in step).
+    pub writes: bool,
 }
 
 /// The robot of the run in `dir`: the files it recorded, or for a run made
@@ -104,11 +111,11 @@ pub fn run_robot(dir: &Path, given: Option<&RobotFiles>) -> Result<RobotFiles> {
 /// Adam starts afresh) taken from the checkpoint at `path`: a flat ES run's
 /// policy (a Flagrun walker) or a SHES run's primitive.
 fn with_primitive_from(
-    learner: &Learner,
-    state: LearnerState,
+    learner: &dyn Learner,
+    mut state: Vec<EsState>,
     path: &Path,
-) -> Result<LearnerState> {
-    let LearnerState::Shes(mut shes) = state else {
+) -> Result<Vec<EsState>> {
+    let Some(primitive) = learner.primitive() else {
         bail!("init_primitive: only a SHES run has a primitive to seed");
     };
     let (_, states) = checkpoint::load(path)
@@ -121,7 +128,7 @@ fn with_primitive_from(
         bail!("{}: neither an ES nor a SHES checkpoint", path.display());
     };
     let have = (source.theta.len(), source.obs.dim());
-    let want = learner.primitive_shape();
+    let want = learner.shapes()[primitive];
     if have != want {
         bail!(
             "{}: its primitive has (parameters, inputs) {have:?}, this run's primitive {want:?} \
@@ -129,9 +136,9 @@ fn with_primitive_from(
             path.display()
         );
     }
-    shes.primitive.theta = source.theta;
-    shes.primitive.obs = source.obs;
-    Ok(LearnerState::Shes(shes))
+    state[primitive].theta = source.theta;
+    state[primitive].obs = source.obs;
+    Ok(state)
 }
 
 impl Run {
@@ -151,11 +158,11 @@ impl Run {
         }
         let (text, file) = Scene::text(&config.scene)?;
         let scene = Scene::parse(&text, &file)?;
-        let world = Scenario::new(&config, scene, robot.model()?);
-        let learner = Learner::new(&config, &world, cancel.clone())?;
-        let mut state = learner.initial_state(&config);
+        let world = config.scenario(scene, robot.model()?);
+        let learner = learner::build(&config, &world)?;
+        let mut state = learner.initial_state();
         if let Some(path) = &config.init_primitive {
-            state = with_primitive_from(&learner, state, Path::new(path))?;
+            state = with_primitive_from(learner.as_ref(), state, Path::new(path))?;
         }
         // Every check has passed: only now is anything written.
         std::fs::create_dir_all(dir.join("checkpoints"))
@@ -171,6 +178,7 @@ impl Run {
             learner,
             state,
             cancel,
+            writes: true,
         };
         if run.config.init_primitive.is_some() {
             // The seeded start, so that resuming never needs the seed file.
@@ -191,8 +199,8 @@ impl Run {
         let scene_text = std::fs::read_to_string(&scene_path)
             .with_context(|| format!("cannot read {}", scene_path.display()))?;
         let scene = Scene::parse(&scene_text, &scene_path.display().to_string())?;
-        let world = Scenario::new(&config, scene, run_robot(dir, robot)?.model()?);
-        let learner = Learner::new(&config, &world, cancel.clone())?;
+        let world = config.scenario(scene, run_robot(dir, robot)?.model()?);
+        let learner = learner::build(&config, &world)?;
         let latest = dir.join("checkpoints/latest.ckpt");
         let state = if latest.exists() {
             let (saved_config, states) = checkpoint::load(&latest)?;
@@ -206,11 +214,10 @@ impl Run {
                     config_path.display()
                 );
             }
-            learner
-                .state_from(states)
+            learner::state_from(learner.as_ref(), states)
                 .map_err(|m| anyhow::anyhow!("{}: {m}", latest.display()))?
         } else {
-            learner.initial_state(&config)
+            learner.initial_state()
         };
         Ok(Run {
             dir: dir.to_path_buf(),
@@ -219,13 +226,22 @@ impl Run {
             learner,
             state,
             cancel,
+            writes: true,
         })
     }
 
+    /// Generations completed.
+    pub fn generation(&self) -> u64 {
+        self.state[0].generation
+    }
+
     fn checkpoint(&self) -> Result<()> {
+        if !self.writes {
+            return Ok(());
+        }
         let bytes_config = self.config.to_toml();
-        let states = self.state.es_states();
-        let g = self.state.generation();
+        let states: Vec<&EsState> = self.state.iter().collect();
+        let g = self.generation();
         let dir = self.dir.join("checkpoints");
         checkpoint::save(
             &dir.join(format!("gen-{g:06}.ckpt")),
@@ -243,7 +259,7 @@ impl Run {
         let Ok(text) = std::fs::read_to_string(&path) else {
             return Ok(());
         };
-        let g = self.state.generation();
+        let g = self.generation();
         let kept: Vec<&str> = text
             .lines()
             .filter(|l| {
@@ -262,51 +278,38 @@ impl Run {
     }
 
     /// Trains until generation `generations` (a total, not a count), or until
-    /// Ctrl-C. `noise` must be the table the config names.
+    /// Ctrl-C, evaluating each generation's work items on `evaluator`.
+    /// `noise` must be the table the config names.
     pub fn train_until(
         &mut self,
         generations: u64,
         noise: &NoiseTable,
+        evaluator: &dyn Evaluator,
         quiet: bool,
     ) -> Result<Outcome> {
-        self.trim_metrics()?;
-        let start_generation = self.state.generation();
-        if start_generation >= generations {
-            if !self.dir.join("checkpoints/latest.ckpt").exists() {
-                // `--generations 0` on a new run: its untrained start, to
-                // evaluate or draw (and an empty metrics file to plot).
-                self.checkpoint()?;
-                std::fs::OpenOptions::new()
-                    .create(true)
-                    .append(true)
-                    .open(self.dir.join("metrics.jsonl"))
-                    .context("cannot create metrics.jsonl")?;
-                plot::write(&self.dir)?;
-            }
-            if !quiet {
-                eprintln!(
-                    "{}: already at generation {start_generation} (asked for {generations})",
-                    self.dir.display()
-                );
-            }
-            return Ok(Outcome::Finished);
+        let quiet = quiet || !self.writes;
+        if self.writes {
+            self.trim_metrics()?;
         }
-        let metrics_path = self.dir.join("metrics.jsonl");
-        let mut metrics = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&metrics_path)
-            .with_context(|| format!("cannot open {}", metrics_path.display()))?;
-        let per_generation = (self.config.policies * self.config.episodes) as u64;
+        let start_generation = self.generation();
+        if start_generation >= generations {
+            return self.already_there(generations, quiet);
+        }
+        let mut metrics = match self.writes {
+            true => Some(open_append(&self.dir.join("metrics.jsonl"))?),
+            false => None,
+        };
+        let per_item = self.learner.episodes_per_item() as u64;
+        let per_generation = self.config.policies as u64 * per_item;
         let progress = Progress::new(generations, start_generation, per_generation, quiet);
         let mut last_saved = start_generation;
         let session = Instant::now();
-        while self.state.generation() < generations {
+        while self.generation() < generations {
             let t0 = Instant::now();
-            let under_way = self.state.generation() + 1;
-            let (learner, state, cancel) = (&self.learner, &self.state, &self.cancel);
+            let under_way = self.generation() + 1;
+            let (learner, state, cancel) = (self.learner.as_ref(), &self.state, &self.cancel);
             let stepped = std::thread::scope(|scope| {
-                // The bar follows the episodes until the step ends (the
+                // The bar follows the work items until the step ends (the
                 // channel closes, waking the ticker at once).
                 let (done, finished) = std::sync::mpsc::channel::<()>();
                 let progress = &progress;
@@ -316,11 +319,12 @@ impl Run {
                         while finished.recv_timeout(tick)
                             == Err(std::sync::mpsc::RecvTimeoutError::Timeout)
                         {
-                            progress.within(under_way, learner.episodes_done(), &t0);
+                            let episodes = evaluator.items_done() * per_item;
+                            progress.within(under_way, episodes, &t0);
                         }
                     });
                 }
-                let stepped = learner.step(state, noise, cancel);
+                let stepped = evaluator::step(learner, evaluator, state, noise, cancel);
                 drop(done);
                 stepped
             });
@@ -328,31 +332,14 @@ impl Run {
                 break;
             };
             self.state = next;
-            let g = self.state.generation();
-            let eval = (self.config.eval_every > 0
-                && (g.is_multiple_of(self.config.eval_every) || g == generations))
-                .then(|| {
-                    self.learner.evaluate(
-                        &self.world,
-                        &self.state,
-                        self.config.eval_episodes,
-                        self.config.seed,
-                    )
-                });
-            let wall_s = t0.elapsed().as_secs_f64();
-            let line = MetricsLine {
-                env_steps_per_s: m.generation_env_steps as f64 / wall_s,
-                wall_s,
-                eval_score: eval.as_ref().map(|e| e.score),
-                eval_score_std: eval.as_ref().map(|e| e.score_std),
-                eval_mean_progress: eval.as_ref().and_then(|e| e.mean_progress),
-                eval_score_best: eval.as_ref().and_then(|e| e.score_best),
-                eval_goal_reach_rate: eval.as_ref().and_then(|e| e.goal_reach_rate),
-                generation: m,
+            let Some(metrics) = metrics.as_mut() else {
+                continue;
             };
+            let line = self.metrics_line(GenerationMetrics::new(&m), &t0, generations);
             writeln!(metrics, "{}", serde_json::to_string(&line)?)
                 .and_then(|_| metrics.flush())
                 .context("cannot write metrics.jsonl")?;
+            let g = self.generation();
             if g.is_multiple_of(self.config.checkpoint_every.max(1)) || g == generations {
                 self.checkpoint()?;
                 last_saved = g;
@@ -360,26 +347,89 @@ impl Run {
             progress.generation(&line, session.elapsed().as_secs_f64(), start_generation);
         }
         progress.finish();
-        let interrupted = self.state.generation() < generations;
-        if self.state.generation() != last_saved
-            || !self.dir.join("checkpoints/latest.ckpt").exists()
-        {
+        self.stop(generations, last_saved, quiet)
+    }
+
+    /// A run already at (or past) `generations`: `--generations 0` on a new
+    /// run writes its untrained start, to evaluate or draw (and an empty
+    /// metrics file to plot).
+    fn already_there(&self, generations: u64, quiet: bool) -> Result<Outcome> {
+        if self.writes && !self.dir.join("checkpoints/latest.ckpt").exists() {
             self.checkpoint()?;
+            open_append(&self.dir.join("metrics.jsonl"))?;
+            plot::write(&self.dir)?;
         }
-        plot::write(&self.dir)
-            .with_context(|| format!("cannot draw the learning curve of {}", self.dir.display()))?;
-        if interrupted {
-            if !quiet {
-                eprintln!(
-                    "interrupted: {} holds generation {}",
-                    self.dir.join("checkpoints/latest.ckpt").display(),
-                    self.state.generation()
-                );
-            }
-            return Ok(Outcome::Interrupted);
+        if !quiet {
+            eprintln!(
+                "{}: already at generation {} (asked for {generations})",
+                self.dir.display(),
+                self.generation()
+            );
         }
         Ok(Outcome::Finished)
     }
+
+    /// The metrics line of the generation just completed (started at
+    /// `t0`), with the evaluation protocol's result when one is due.
+    fn metrics_line(&self, m: GenerationMetrics, t0: &Instant, generations: u64) -> MetricsLine {
+        let g = self.generation();
+        let every = self.config.eval_every;
+        let eval = (every > 0 && (g.is_multiple_of(every) || g == generations)).then(|| {
+            learner::evaluate(
+                self.learner.as_ref(),
+                &self.world,
+                &self.state,
+                self.config.eval_episodes,
+                self.config.seed,
+            )
+        });
+        let wall_s = t0.elapsed().as_secs_f64();
+        MetricsLine {
+            env_steps_per_s: m.generation_env_steps as f64 / wall_s,
+            wall_s,
+            eval_score: eval.as_ref().map(|e| e.score),
+            eval_score_std: eval.as_ref().map(|e| e.score_std),
+            eval_mean_progress: eval.as_ref().and_then(|e| e.mean_progress),
+            eval_score_best: eval.as_ref().and_then(|e| e.score_best),
+            eval_goal_reach_rate: eval.as_ref().and_then(|e| e.goal_reach_rate),
+            generation: m,
+        }
+    }
+
+    /// After the loop: the last generation checkpointed and the curve drawn
+    /// (by the writer); interrupted if it stopped short of `generations`.
+    fn stop(&self, generations: u64, last_saved: u64, quiet: bool) -> Result<Outcome> {
+        let interrupted = self.generation() < generations;
+        if self.writes {
+            if self.generation() != last_saved || !self.dir.join("checkpoints/latest.ckpt").exists()
+            {
+                self.checkpoint()?;
+            }
+            plot::write(&self.dir).with_context(|| {
+                format!("cannot draw the learning curve of {}", self.dir.display())
+            })?;
+        }
+        if !interrupted {
+            return Ok(Outcome::Finished);
+        }
+        if !quiet {
+            eprintln!(
+                "interrupted: {} holds generation {}",
+                self.dir.join("checkpoints/latest.ckpt").display(),
+                self.generation()
+            );
+        }
+        Ok(Outcome::Interrupted)
+    }
+}
+
+/// `path` opened for appending (created if missing).
+fn open_append(path: &Path) -> Result<std::fs::File> {
+    std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .with_context(|| format!("cannot open {}", path.display()))
 }
 
 /// A progress bar on a terminal, plain lines otherwise, nothing if quiet.

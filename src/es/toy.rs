@@ -3,7 +3,8 @@
 
 use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 
-use crate::es::task::{Episode, EpisodeContext, EpisodeFailure, Tally, Task};
+use super::Tally;
+use super::task::{Episode, EpisodeContext, EpisodeFailure, Task};
 use crate::policy::mlp::standard_normal;
 use crate::policy::{Mlp, ObsStats};
 

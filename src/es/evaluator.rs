@@ -1,0 +1,80 @@
+//! Evaluators map a generation's work items to their outcomes, in item
+//! order, and can be cancelled. [`Threads`] runs them on the current rayon
+//! pool; `crate::cluster` spreads them over MPI ranks.
+
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
+use rayon::prelude::*;
+
+use super::method::{Generation, Method, Metrics};
+use super::noise::NoiseTable;
+use super::strategy::EsState;
+use super::work::{Outcome, WorkItem};
+
+pub trait Evaluator: Sync {
+    /// The outcome of every item, in order; `None` if `cancel` was raised
+    /// meanwhile (here or, for a distributed evaluator, anywhere).
+    fn evaluate(
+        &self,
+        method: &dyn Method,
+        generation: &Generation,
+        items: &[WorkItem],
+        cancel: &AtomicBool,
+    ) -> Option<Vec<Outcome>>;
+
+    /// Items of the generation under way finished so far (for progress;
+    /// read while [`Evaluator::evaluate`] runs).
+    fn items_done(&self) -> u64;
+}
+
+/// The current rayon pool; each thread keeps one worker (its env, its
+/// buffers) for the items it takes.
+#[derive(Default)]
+pub struct Threads {
+    done: AtomicU64,
+}
+
+impl Evaluator for Threads {
+    fn evaluate(
+        &self,
+        method: &dyn Method,
+        generation: &Generation,
+        items: &[WorkItem],
+        cancel: &AtomicBool,
+    ) -> Option<Vec<Outcome>> {
+        self.done.store(0, Ordering::Relaxed);
+        let outcomes: Vec<Option<Outcome>> = items
+            .par_iter()
+            .map_init(
+                || method.worker(),
+                |worker, item| {
+                    if cancel.load(Ordering::Relaxed) {
+                        return None;
+                    }
+                    let outcome = worker.run(generation, item, cancel);
+                    self.done.fetch_add(1, Ordering::Relaxed);
+                    outcome
+                },
+            )
+            .collect();
+        outcomes.into_iter().collect()
+    }
+
+    fn items_done(&self) -> u64 {
+        self.done.load(Ordering::Relaxed)
+    }
+}
+
+/// One generation: work, evaluate, fold; `None` if cancelled.
+pub fn step(
+    method: &dyn Method,
+    evaluator: &dyn Evaluator,
+    state: &[EsState],
+    noise: &NoiseTable,
+    cancel: &AtomicBool,
+) -> Option<(Vec<EsState>, Metrics)> {
+    let items = method.work(state, noise);
+    let generation = Generation::new(state, noise);
+    let outcomes = evaluator.evaluate(method, &generation, &items, cancel)?;
+    Some(method.fold(state, noise, &items, &outcomes))
+}
