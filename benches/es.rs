@@ -5,7 +5,7 @@
 //!
 //!     cargo bench --bench es
 
-use shes::bench::{EsFixture, mlp_fixture, time_per_call};
+use shes::app::bench::{EsFixture, mlp_fixture, time_per_call};
 use shes::es::NoiseTable;
 
 fn main() {

@@ -4,9 +4,9 @@
 //!
 //!     cargo bench --bench physics
 
-use shes::bench::{random_controls, time_per_call};
-use shes::physics::{Base, PhysicsConfig, World};
-use shes::robot::RobotModel;
+use shes::app::bench::{random_controls, time_per_call};
+use shes::sim::physics::{Base, PhysicsConfig, World};
+use shes::sim::robot::RobotModel;
 
 fn main() {
     let model = RobotModel::ant().expect("built-in ant");

@@ -1,40 +1,31 @@
 //! `shes`: Scalable Hierarchical Evolution Strategies in pure Rust.
 //!
-//! The layers, each a module, data flowing one way:
-//! - [`robot`]: the robot description (URDF + parameters file) as plain data;
-//! - [`physics`]: that robot on Rapier, stepped and read out in MuJoCo's
-//!   `qpos`/`qvel` conventions;
-//! - [`scene`]: the Ant Maze and Ant Gather layouts, as data;
-//! - [`sensors`]: the Gather food and poison range sensors;
-//! - [`env`]: the environments (Gymnasium-shaped `reset`/`step`);
-//! - [`render`]: top-down SVG pictures of episodes;
-//! - [`trace`]: open-loop control files in, state traces out (the validation
-//!   path against MuJoCo);
+//! The layers, each a folder or module, data flowing one way (a module
+//! uses only those above it):
+//! - [`sim`]: the simulator: the robot description (URDF + parameters
+//!   file) as plain data, that robot on Rapier in MuJoCo's `qpos`/`qvel`
+//!   conventions, the scene layouts as data, Gather's range sensors;
+//! - [`env`]: the environments (Gymnasium-shaped `reset`/`step`), the one
+//!   registry that builds them, the one episode loop;
 //! - [`policy`]: the tanh MLP over a flat parameter vector and the running
 //!   observation normalisation;
 //! - [`es`]: Scalable Evolution Strategies: noise table, ranks, Adam, the
-//!   strategy (ask/tell), parallel evaluation, checkpoints;
+//!   method/work-item seam, evaluators, checkpoints, toy problems;
 //! - [`hrl`]: the SHES hierarchy (controller, primitive, goal encodings,
 //!   primitive reward) and its co-evolution;
-//! - [`toy`]: small problems to test the optimiser on;
-//! - [`train`]: the training loop, run folders, metrics, checkpoints,
+//! - [`train`]: training as a product: run folders, metrics, checkpoints,
 //!   evaluation, learning curves;
-//! - [`bench`]: throughput measurements;
-//! - [`fsutil`]: atomic file writes;
-//! - [`cli`]: the `shes` command.
+//! - [`cluster`]: training over MPI ranks (the `mpi` feature);
+//! - [`app`]: the `shes` command and what only it uses: throughput
+//!   benchmarks, episode pictures, open-loop traces;
+//! - [`fsutil`]: atomic file writes.
 
-pub mod bench;
-pub mod cli;
+pub mod app;
+pub mod cluster;
 pub mod env;
 pub mod es;
 pub mod fsutil;
 pub mod hrl;
-pub mod physics;
 pub mod policy;
-pub mod render;
-pub mod robot;
-pub mod scene;
-pub mod sensors;
-
-pub mod trace;
+pub mod sim;
 pub mod train;

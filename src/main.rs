@@ -3,11 +3,11 @@
 //! SIGTERM).
 
 fn main() -> std::process::ExitCode {
-    match shes::cli::run() {
+    match shes::app::cli::run() {
         Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(err) if err.is::<shes::cli::Interrupted>() => {
+        Err(err) if err.is::<shes::app::cli::Interrupted>() => {
             let code = err
-                .downcast_ref::<shes::cli::Interrupted>()
+                .downcast_ref::<shes::app::cli::Interrupted>()
                 .map_or(130, |i| i.exit_code);
             std::process::ExitCode::from(code)
         }

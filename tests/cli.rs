@@ -216,7 +216,7 @@ fn render_draws_a_scene_and_names_a_bad_scene_file() {
     let bad = dir.join("bad.toml");
     std::fs::write(
         &bad,
-        shes::scene::GATHER_TOML.replace("range = 8.0", "range = -8.0"),
+        shes::sim::scene::GATHER_TOML.replace("range = 8.0", "range = -8.0"),
     )
     .unwrap();
     let result = shes()

@@ -6,22 +6,22 @@ use shes::env::gather::AntGather;
 use shes::env::goal::{progress, walk_reward};
 use shes::env::maze::AntMaze;
 use shes::env::{Env, Mode, Scenario};
-use shes::physics::{Base, PhysicsConfig, World};
-use shes::robot::RobotModel;
-use shes::scene::{FLAGRUN_TOML, GATHER_TOML, MAZE_TOML, Scene};
+use shes::sim::physics::{Base, PhysicsConfig, World};
+use shes::sim::robot::RobotModel;
+use shes::sim::scene::{FLAGRUN_TOML, GATHER_TOML, MAZE_TOML, Scene};
 
 fn ant() -> RobotModel {
     RobotModel::ant().unwrap()
 }
 
-fn maze_scene(text: &str) -> shes::scene::MazeScene {
+fn maze_scene(text: &str) -> shes::sim::scene::MazeScene {
     match Scene::parse(text, "test maze").unwrap() {
         Scene::Maze(m) => m,
         _ => unreachable!(),
     }
 }
 
-fn gather_scene(text: &str) -> shes::scene::GatherScene {
+fn gather_scene(text: &str) -> shes::sim::scene::GatherScene {
     match Scene::parse(text, "test gather").unwrap() {
         Scene::Gather(g) => g,
         _ => unreachable!(),
@@ -219,7 +219,7 @@ fn episodes_are_deterministic() {
     let run = |scene: &str| {
         let scene = Scene::load(scene).unwrap();
         let mut env = Scenario::new(scene.clone(), ant()).env(Mode::Training);
-        let controls = shes::bench::random_controls(&ant(), 50, 9);
+        let controls = shes::app::bench::random_controls(&ant(), 50, 9);
         let mut h: u64 = 0xcbf2_9ce4_8422_2325;
         env.reset(77);
         for c in &controls {
@@ -260,7 +260,7 @@ fn gather_best_total_is_the_best_running_total() {
         "/tests/data/trot.controls.csv"
     ))
     .unwrap();
-    let controls = shes::trace::parse_controls(&text, "trot", 8).unwrap();
+    let controls = shes::app::trace::parse_controls(&text, "trot", 8).unwrap();
     let mut env = AntGather::new(scene, ant(), PhysicsConfig::default());
     let mut fell_after_peak = 0;
     for seed in 0..12 {
@@ -304,7 +304,7 @@ fn trot() -> Vec<Vec<f64>> {
         "/tests/data/trot.controls.csv"
     ))
     .unwrap();
-    shes::trace::parse_controls(&text, "trot", 8).unwrap()
+    shes::app::trace::parse_controls(&text, "trot", 8).unwrap()
 }
 
 #[test]

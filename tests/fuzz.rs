@@ -8,9 +8,9 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 
 use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 use shes::env::{Mode, Scenario};
-use shes::physics::{Base, PhysicsConfig, World};
-use shes::robot::{ANT_PARAMS, ANT_URDF, RobotModel};
-use shes::scene::{FLAGRUN_TOML, GATHER_TOML, MAZE_TOML, Scene};
+use shes::sim::physics::{Base, PhysicsConfig, World};
+use shes::sim::robot::{ANT_PARAMS, ANT_URDF, RobotModel};
+use shes::sim::scene::{FLAGRUN_TOML, GATHER_TOML, MAZE_TOML, Scene};
 use shes::train::TrainConfig;
 
 /// Values that break naive code.
@@ -189,7 +189,7 @@ fn controls() {
     ))
     .unwrap();
     let (errors, valid) = fuzz("controls", &text, 600, |t| {
-        shes::trace::parse_controls(t, "fuzz.csv", 8)
+        shes::app::trace::parse_controls(t, "fuzz.csv", 8)
             .map(|_| ())
             .map_err(|e| e.to_string())
     });

@@ -1,9 +1,9 @@
 //! Behaviour of the Rapier world that needs no reference simulator: free
 //! fall against the closed form, determinism, and bad input.
 
-use shes::bench::random_controls;
-use shes::physics::{Base, PhysicsConfig, PhysicsError, World};
-use shes::robot::RobotModel;
+use shes::app::bench::random_controls;
+use shes::sim::physics::{Base, PhysicsConfig, PhysicsError, World};
+use shes::sim::robot::RobotModel;
 
 fn ant() -> RobotModel {
     RobotModel::ant().expect("built-in ant")

@@ -3,10 +3,10 @@
 //! the file and the field.
 
 use rapier3d::prelude::{MassProperties, SharedShape};
-use shes::robot::{RobotError, RobotModel, Shape};
+use shes::sim::robot::{RobotError, RobotModel, Shape};
 
-const URDF: &str = shes::robot::ANT_URDF;
-const PARAMS: &str = shes::robot::ANT_PARAMS;
+const URDF: &str = shes::sim::robot::ANT_URDF;
+const PARAMS: &str = shes::sim::robot::ANT_PARAMS;
 
 fn load(urdf: &str, params: &str) -> Result<RobotModel, RobotError> {
     RobotModel::from_strs(urdf, "test.urdf", params, "test.toml")

@@ -21,9 +21,9 @@
 
 use std::path::{Path, PathBuf};
 
-use shes::physics::{Base, PhysicsConfig};
-use shes::robot::RobotModel;
-use shes::trace;
+use shes::app::trace;
+use shes::sim::physics::{Base, PhysicsConfig};
+use shes::sim::robot::RobotModel;
 
 fn data(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -2,10 +2,10 @@
 
 use rand::{RngExt, rngs::Xoshiro256PlusPlus};
 
-use crate::physics::{Base, PhysicsConfig, PhysicsError, StaticBox, World};
 use crate::policy::mlp::standard_normal;
-use crate::robot::RobotModel;
-use crate::scene::Start;
+use crate::sim::physics::{Base, PhysicsConfig, PhysicsError, StaticBox, World};
+use crate::sim::robot::RobotModel;
+use crate::sim::scene::Start;
 
 /// Joint velocities in observations are clamped to ±10, as in the reference.
 pub const QVEL_CLAMP: f64 = 10.0;

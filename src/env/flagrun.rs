@@ -39,9 +39,9 @@ use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 use super::body::AntBody;
 use super::goal::{REACH_RADIUS, bearing_inputs, progress, walk_reward};
 use super::{Env, Info, Step, distance_2d};
-use crate::physics::PhysicsConfig;
-use crate::robot::RobotModel;
-use crate::scene::{FlagRule, FlagrunScene};
+use crate::sim::physics::PhysicsConfig;
+use crate::sim::robot::RobotModel;
+use crate::sim::scene::{FlagRule, FlagrunScene};
 
 /// Goal inputs in front of the robot's state.
 const GOAL_INPUTS: usize = 3;

@@ -17,7 +17,7 @@
 //! | 15..18 | torso linear velocity, world frame, clamped ±10          |
 //! | 18..21 | torso angular velocity, torso frame, clamped ±10         |
 //! | 21..29 | joint rates in the order of 7..15, clamped ±10           |
-//! | 29..39 | apple sensor bins 0..10 ([`crate::sensors`])             |
+//! | 29..39 | apple sensor bins 0..10 ([`crate::sim::sensors`])             |
 //! | 39..49 | bomb sensor bins 0..10                                   |
 //! | 49     | t · 0.001 (t = env steps since reset)                    |
 //!
@@ -44,10 +44,10 @@ use rapier3d::prelude::{Pose, Vector};
 
 use super::body::AntBody;
 use super::{Env, Info, Step, distance_2d};
-use crate::physics::PhysicsConfig;
-use crate::robot::RobotModel;
-use crate::scene::GatherScene;
-use crate::sensors;
+use crate::sim::physics::PhysicsConfig;
+use crate::sim::robot::RobotModel;
+use crate::sim::scene::GatherScene;
+use crate::sim::sensors;
 
 /// An apple or a bomb.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -3,7 +3,7 @@
 //! controller's goals are both such goals, so a primitive trained on one
 //! reads the other.
 
-use crate::sensors::wrap_angle;
+use crate::sim::sensors::wrap_angle;
 
 /// Distance (m) within which a goal counts as reached.
 pub const REACH_RADIUS: f64 = 1.0;

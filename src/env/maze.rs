@@ -35,9 +35,9 @@ use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 
 use super::body::AntBody;
 use super::{Env, Info, Mode, Step, distance_2d};
-use crate::physics::PhysicsConfig;
-use crate::robot::RobotModel;
-use crate::scene::MazeScene;
+use crate::sim::physics::PhysicsConfig;
+use crate::sim::robot::RobotModel;
+use crate::sim::scene::MazeScene;
 
 /// Inputs after the robot's: time, target x, target y.
 const TASK_INPUTS: usize = 3;

@@ -24,9 +24,9 @@ pub mod maze;
 
 use std::ops::Range;
 
-use crate::physics::PhysicsConfig;
-use crate::robot::RobotModel;
-use crate::scene::Scene;
+use crate::sim::physics::PhysicsConfig;
+use crate::sim::robot::RobotModel;
+use crate::sim::scene::Scene;
 
 /// What a step reports besides observation and reward; fields a scene does
 /// not use stay 0.

@@ -94,6 +94,23 @@ pub struct Reader<'a> {
 }
 
 impl<'a> Reader<'a> {
+    /// Reads `bytes` from the start; `path` names them in errors.
+    pub fn new(bytes: &'a [u8], path: &'a str) -> Reader<'a> {
+        Reader { bytes, at: 0, path }
+    }
+
+    /// Whether every byte has been read.
+    pub fn is_done(&self) -> bool {
+        self.at == self.bytes.len()
+    }
+
+    /// The bytes not read yet (all of them are then read).
+    pub fn rest(&mut self) -> &'a [u8] {
+        let rest = &self.bytes[self.at..];
+        self.at = self.bytes.len();
+        rest
+    }
+
     fn take(&mut self, n: usize, field: &'static str) -> Result<&'a [u8], CheckpointError> {
         if self.bytes.len() - self.at < n {
             return Err(CheckpointError::Truncated {

@@ -11,7 +11,7 @@ use super::noise::NoiseTable;
 use super::strategy::EsState;
 use super::work::{Outcome, WorkItem};
 
-pub trait Evaluator: Sync {
+pub trait Evaluator {
     /// The outcome of every item, in order; `None` if `cancel` was raised
     /// meanwhile (here or, for a distributed evaluator, anywhere).
     fn evaluate(
@@ -22,9 +22,10 @@ pub trait Evaluator: Sync {
         cancel: &AtomicBool,
     ) -> Option<Vec<Outcome>>;
 
-    /// Items of the generation under way finished so far (for progress;
-    /// read while [`Evaluator::evaluate`] runs).
-    fn items_done(&self) -> u64;
+    /// Counts the items of the generation under way finished so far (for
+    /// progress, read from another thread while [`Evaluator::evaluate`]
+    /// runs; a distributed evaluator counts its own share).
+    fn items_done(&self) -> &AtomicU64;
 }
 
 /// The current rayon pool; each thread keeps one worker (its env, its
@@ -60,8 +61,8 @@ impl Evaluator for Threads {
         outcomes.into_iter().collect()
     }
 
-    fn items_done(&self) -> u64 {
-        self.done.load(Ordering::Relaxed)
+    fn items_done(&self) -> &AtomicU64 {
+        &self.done
     }
 }
 

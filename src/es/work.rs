@@ -10,6 +10,7 @@
 use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 use serde::{Deserialize, Serialize};
 
+use super::checkpoint::{CheckpointError, Reader, Writer};
 use super::noise::derive_seed;
 use super::tally::Tally;
 use crate::policy::ObsStats;
@@ -85,57 +86,47 @@ impl Outcome {
     }
 
     /// Appends its bytes (little-endian, every float's bits as they are).
-    pub fn encode(&self, out: &mut Vec<u8>) {
-        let u = |out: &mut Vec<u8>, v: u64| out.extend_from_slice(&v.to_le_bytes());
-        let f = |out: &mut Vec<u8>, v: f64| out.extend_from_slice(&v.to_bits().to_le_bytes());
-        u(out, self.fitness.len() as u64);
-        for &x in &self.fitness {
-            f(out, x);
-        }
-        u(out, self.steps);
-        u(out, u64::from(self.failed));
+    pub fn encode(&self, w: &mut Writer) {
+        w.f64s(&self.fitness);
+        w.u64(self.steps);
+        w.u64(u64::from(self.failed));
         let t = &self.tally;
         for v in [t.episodes, t.terminated, t.goals_set, t.goals_reached] {
-            u(out, v);
+            w.u64(v);
         }
-        f(out, t.goal_distance_sum);
-        f(out, t.goal_progress_sum);
-        u(out, t.controller_outputs);
-        u(out, t.controller_saturated);
-        u(out, self.obs.len() as u64);
+        w.f64(t.goal_distance_sum);
+        w.f64(t.goal_progress_sum);
+        w.u64(t.controller_outputs);
+        w.u64(t.controller_saturated);
+        w.u64(self.obs.len() as u64);
         for s in &self.obs {
-            u(out, s.dim() as u64);
-            f(out, s.count);
-            for &x in s.sum.iter().chain(&s.sumsq) {
-                f(out, x);
-            }
+            w.f64s(&s.sum);
+            w.f64s(&s.sumsq);
+            w.f64(s.count);
         }
     }
 
-    /// Reads one outcome from the front of `bytes`, advancing it.
-    pub fn decode(bytes: &mut &[u8]) -> Result<Outcome, DecodeError> {
-        let mut r = Reader(bytes);
-        let n = r.len(1 << 10)?;
-        let fitness = (0..n).map(|_| r.f64()).collect::<Result<_, _>>()?;
-        let steps = r.u64()?;
-        let failed = r.u64()? != 0;
+    /// Reads what [`Outcome::encode`] wrote.
+    pub fn decode(r: &mut Reader) -> Result<Outcome, CheckpointError> {
+        let fitness = r.f64s("outcome.fitness")?;
+        let steps = r.u64("outcome.steps")?;
+        let failed = r.u64("outcome.failed")? != 0;
         let tally = Tally {
-            episodes: r.u64()?,
-            terminated: r.u64()?,
-            goals_set: r.u64()?,
-            goals_reached: r.u64()?,
-            goal_distance_sum: r.f64()?,
-            goal_progress_sum: r.f64()?,
-            controller_outputs: r.u64()?,
-            controller_saturated: r.u64()?,
+            episodes: r.u64("outcome.tally")?,
+            terminated: r.u64("outcome.tally")?,
+            goals_set: r.u64("outcome.tally")?,
+            goals_reached: r.u64("outcome.tally")?,
+            goal_distance_sum: r.f64("outcome.tally")?,
+            goal_progress_sum: r.f64("outcome.tally")?,
+            controller_outputs: r.u64("outcome.tally")?,
+            controller_saturated: r.u64("outcome.tally")?,
         };
-        let networks = r.len(1 << 10)?;
-        let mut obs = Vec::with_capacity(networks);
+        let networks = r.u64("outcome.obs")?.min(16);
+        let mut obs = Vec::new();
         for _ in 0..networks {
-            let dim = r.len(1 << 24)?;
-            let count = r.f64()?;
-            let sum = (0..dim).map(|_| r.f64()).collect::<Result<_, _>>()?;
-            let sumsq = (0..dim).map(|_| r.f64()).collect::<Result<_, _>>()?;
+            let sum = r.f64s("outcome.obs.sum")?;
+            let sumsq = r.f64s("outcome.obs.sumsq")?;
+            let count = r.f64("outcome.obs.count")?;
             obs.push(ObsStats { sum, sumsq, count });
         }
         Ok(Outcome {
@@ -145,33 +136,6 @@ impl Outcome {
             tally,
             obs,
         })
-    }
-}
-
-/// Bytes that are not an encoded [`Outcome`].
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("a work item's outcome is cut short or malformed")]
-pub struct DecodeError;
-
-struct Reader<'a, 'b>(&'a mut &'b [u8]);
-
-impl Reader<'_, '_> {
-    fn u64(&mut self) -> Result<u64, DecodeError> {
-        let (head, rest) = self.0.split_first_chunk::<8>().ok_or(DecodeError)?;
-        *self.0 = rest;
-        Ok(u64::from_le_bytes(*head))
-    }
-
-    fn f64(&mut self) -> Result<f64, DecodeError> {
-        self.u64().map(f64::from_bits)
-    }
-
-    /// A length of at most `max` (so that garbage cannot ask for all memory).
-    fn len(&mut self, max: u64) -> Result<usize, DecodeError> {
-        match self.u64()? {
-            n if n <= max => Ok(n as usize),
-            _ => Err(DecodeError),
-        }
     }
 }
 
@@ -212,13 +176,14 @@ mod tests {
             },
             Outcome::failure(1, 7, Tally::default()),
         ];
-        let mut bytes = Vec::new();
+        let mut w = Writer::default();
         for o in &outcomes {
-            o.encode(&mut bytes);
+            o.encode(&mut w);
         }
-        let mut rest = bytes.as_slice();
+        let bytes = w.bytes;
+        let mut r = Reader::new(&bytes, "test");
         for o in &outcomes {
-            let back = Outcome::decode(&mut rest).unwrap();
+            let back = Outcome::decode(&mut r).unwrap();
             assert_eq!(back.fitness.len(), o.fitness.len());
             for (a, b) in back.fitness.iter().zip(&o.fitness) {
                 assert_eq!(a.to_bits(), b.to_bits(), "NaN and −0 keep their bits");
@@ -229,13 +194,12 @@ mod tests {
             );
             assert_eq!(back.obs, o.obs);
         }
-        assert!(rest.is_empty());
+        assert!(r.is_done());
         // Cut short anywhere: an error, never a panic.
         for cut in 0..bytes.len() {
-            let mut short = &bytes[..cut];
-            let first = Outcome::decode(&mut short);
-            let second = first.and_then(|_| Outcome::decode(&mut short));
-            assert!(second.is_err(), "cut at {cut}");
+            let mut r = Reader::new(&bytes[..cut], "test");
+            let both = Outcome::decode(&mut r).and_then(|_| Outcome::decode(&mut r));
+            assert!(both.is_err(), "cut at {cut}");
         }
     }
 }

@@ -145,8 +145,8 @@ impl TrainConfig {
     /// default physics: what the run's envs are made of.
     pub fn scenario(
         &self,
-        scene: crate::scene::Scene,
-        robot: crate::robot::RobotModel,
+        scene: crate::sim::scene::Scene,
+        robot: crate::sim::robot::RobotModel,
     ) -> crate::env::Scenario {
         crate::env::Scenario::new(scene.with_episode_steps(self.episode_steps), robot)
     }

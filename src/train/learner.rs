@@ -17,7 +17,7 @@ use crate::es::{EsState, FlatEs, Method, Tally};
 use crate::hrl::shes::Shes;
 use crate::hrl::{Hierarchy, Policies, PrimitiveObs, Scratch, run_episode};
 use crate::policy::Mlp;
-use crate::scene::Scene;
+use crate::sim::scene::Scene;
 
 /// Makes a training env of the run's scene.
 pub type EnvFactory = Box<dyn Fn() -> Box<dyn Env> + Send + Sync>;

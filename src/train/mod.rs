@@ -26,7 +26,7 @@ pub mod plot;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
@@ -38,8 +38,8 @@ pub use learner::{EvalReport, GenerationMetrics, Learner};
 use crate::env::Scenario;
 use crate::es::evaluator::{self, Evaluator};
 use crate::es::{EsState, NoiseTable, checkpoint};
-use crate::robot::RobotFiles;
-use crate::scene::Scene;
+use crate::sim::robot::RobotFiles;
+use crate::sim::scene::Scene;
 
 /// One line of `metrics.jsonl`.
 #[derive(Debug, Serialize)]
@@ -83,6 +83,10 @@ pub struct Run {
     /// Whether this process writes the folder (every process but MPI's
     /// ranks other than 0, which train the same state in step).
     pub writes: bool,
+    /// The scene file's text and the robot's files, as the folder holds
+    /// them (what another process needs to build the same run).
+    pub scene_text: String,
+    pub robot: RobotFiles,
 }
 
 /// The robot of the run in `dir`: the files it recorded, or for a run made
@@ -179,6 +183,8 @@ impl Run {
             state,
             cancel,
             writes: true,
+            scene_text: text,
+            robot: robot.clone(),
         };
         if run.config.init_primitive.is_some() {
             // The seeded start, so that resuming never needs the seed file.
@@ -199,7 +205,8 @@ impl Run {
         let scene_text = std::fs::read_to_string(&scene_path)
             .with_context(|| format!("cannot read {}", scene_path.display()))?;
         let scene = Scene::parse(&scene_text, &scene_path.display().to_string())?;
-        let world = config.scenario(scene, run_robot(dir, robot)?.model()?);
+        let robot = run_robot(dir, robot)?;
+        let world = config.scenario(scene, robot.model()?);
         let learner = learner::build(&config, &world)?;
         let latest = dir.join("checkpoints/latest.ckpt");
         let state = if latest.exists() {
@@ -227,7 +234,48 @@ impl Run {
             state,
             cancel,
             writes: true,
+            scene_text,
+            robot,
         })
+    }
+
+    /// The run another process holds, to train in step with it without
+    /// writing anything: its config, scene and robot files and its state
+    /// as checkpoint bytes.
+    pub fn follower(
+        dir: &Path,
+        config_text: &str,
+        scene_text: String,
+        robot: RobotFiles,
+        checkpoint_bytes: &[u8],
+        cancel: Arc<AtomicBool>,
+    ) -> Result<Run> {
+        let origin = format!("{} (from the writing process)", dir.display());
+        let config = TrainConfig::from_file(config_text, &origin)?;
+        config.validate()?;
+        let scene = Scene::parse(&scene_text, &origin)?;
+        let world = config.scenario(scene, robot.model()?);
+        let learner = learner::build(&config, &world)?;
+        let (_, states) = checkpoint::decode(checkpoint_bytes, &origin)?;
+        let state = learner::state_from(learner.as_ref(), states)
+            .map_err(|m| anyhow::anyhow!("{origin}: {m}"))?;
+        Ok(Run {
+            dir: dir.to_path_buf(),
+            config,
+            world,
+            learner,
+            state,
+            cancel,
+            writes: false,
+            scene_text,
+            robot,
+        })
+    }
+
+    /// The state as checkpoint bytes (what [`checkpoint::save`] writes).
+    pub fn checkpoint_bytes(&self) -> Vec<u8> {
+        let states: Vec<&EsState> = self.state.iter().collect();
+        checkpoint::encode(&self.config.to_toml(), &states)
     }
 
     /// Generations completed.
@@ -308,6 +356,7 @@ impl Run {
             let t0 = Instant::now();
             let under_way = self.generation() + 1;
             let (learner, state, cancel) = (self.learner.as_ref(), &self.state, &self.cancel);
+            let items_done = evaluator.items_done();
             let stepped = std::thread::scope(|scope| {
                 // The bar follows the work items until the step ends (the
                 // channel closes, waking the ticker at once).
@@ -319,7 +368,7 @@ impl Run {
                         while finished.recv_timeout(tick)
                             == Err(std::sync::mpsc::RecvTimeoutError::Timeout)
                         {
-                            let episodes = evaluator.items_done() * per_item;
+                            let episodes = items_done.load(Ordering::Relaxed) * per_item;
                             progress.within(under_way, episodes, &t0);
                         }
                     });
@@ -410,6 +459,14 @@ impl Run {
             })?;
         }
         if !interrupted {
+            if !quiet {
+                eprintln!(
+                    "done: {} at generation {}; learning curve in {}",
+                    self.dir.display(),
+                    self.generation(),
+                    self.dir.join("learning_curve.svg").display()
+                );
+            }
             return Ok(Outcome::Finished);
         }
         if !quiet {

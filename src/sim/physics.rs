@@ -51,7 +51,7 @@
 use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::robot::{RobotModel, Shape};
+use crate::sim::robot::{RobotModel, Shape};
 
 /// Collision group of the robot's colliders: they meet only the scene.
 const ROBOT_GROUP: Group = Group::GROUP_1;
@@ -304,7 +304,7 @@ fn integration_parameters(config: &PhysicsConfig) -> IntegrationParameters {
 }
 
 /// Mass properties of a link's inertial, for Rapier.
-fn mass_properties(inertial: &crate::robot::Inertial) -> MassProperties {
+fn mass_properties(inertial: &crate::sim::robot::Inertial) -> MassProperties {
     let i = inertial.inertia.map(|x| x as f32);
     let columns = [i.column(0), i.column(1), i.column(2)];
     let matrix = Matrix::from_cols(
@@ -336,7 +336,7 @@ fn shape_collider(shape: &Shape) -> ColliderBuilder {
 
 /// A hinge as a Rapier multibody joint: its local x axis is the hinge axis,
 /// so the joint's angular coordinate 0 (`AngX`) is the hinge angle.
-fn hinge_joint(h: &crate::robot::Hinge) -> GenericJoint {
+fn hinge_joint(h: &crate::sim::robot::Hinge) -> GenericJoint {
     let onto_axis = x_onto(vec3(&h.axis));
     let frame1 = Pose::from_parts(
         vec3(&h.origin.translation.vector),

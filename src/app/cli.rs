@@ -8,14 +8,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 
+use super::{bench, render, trace};
 use crate::env::{Mode, Scenario};
 use crate::es::{EsState, checkpoint};
 use crate::hrl::ControllerKind;
-use crate::physics::{Base, PhysicsConfig};
-use crate::robot::{RobotFiles, RobotModel};
-use crate::scene::Scene;
+use crate::sim::physics::{Base, PhysicsConfig};
+use crate::sim::robot::{RobotFiles, RobotModel};
+use crate::sim::scene::Scene;
 use crate::train::{Learner, Method, Outcome, Run, TrainConfig, learner};
-use crate::{bench, render, trace};
 
 /// The error an interrupted training run returns: `main` exits with its
 /// code, 130 after Ctrl-C (SIGINT), 143 after SIGTERM (as shells report
@@ -241,6 +241,11 @@ struct TrainArgs {
     /// No progress output.
     #[arg(long)]
     quiet: bool,
+    /// Spread each generation over the MPI ranks of `mpiexec -n R shes
+    /// train --mpi ...` (R ranks x --threads each; the same bytes as one
+    /// process). Needs a build with `--features mpi`.
+    #[arg(long)]
+    mpi: bool,
     #[command(flatten)]
     robot: RobotArgs,
 }
@@ -333,127 +338,24 @@ fn open_checkpoint(path: &Path, robot: Option<RobotFiles>) -> Result<Trained> {
 }
 
 fn train(args: TrainArgs) -> Result<()> {
-    let TrainArgs {
-        scene,
-        method,
-        controller,
-        config: config_file,
-        sets,
-        init_primitive,
-        generations,
-        threads,
-        seed,
-        out,
-        resume,
-        quiet,
-        robot,
-    } = args;
-    let robot = robot.given()?;
     // Checked before a run folder is made.
-    let pool = pool(threads)?;
+    let pool = pool(args.threads)?;
     let cancel = Arc::new(AtomicBool::new(false));
     let terminated = Arc::new(AtomicBool::new(false));
     stop_on_signals(&cancel, &terminated)?;
-    let mut run = match resume {
-        Some(dir) => {
-            let changed: Vec<&str> = [
-                ("--scene", scene.is_some()),
-                ("--method", method.is_some()),
-                ("--controller", controller.is_some()),
-                ("--config", config_file.is_some()),
-                ("--set", !sets.is_empty()),
-                ("--init-primitive", init_primitive.is_some()),
-                ("--seed", seed.is_some()),
-                ("--out", out.is_some()),
-            ]
-            .into_iter()
-            .filter_map(|(flag, given)| given.then_some(flag))
-            .collect();
-            if !changed.is_empty() {
-                bail!(
-                    "--resume continues a run with its saved config: {} cannot be given with it (only --generations, --threads, --quiet)",
-                    changed.join(", ")
-                );
-            }
-            Run::open(&dir, robot.as_ref(), cancel.clone())?
-        }
-        None => {
-            let mut config = match &config_file {
-                Some(path) => {
-                    let text = std::fs::read_to_string(path)
-                        .with_context(|| format!("cannot read {}", path.display()))?;
-                    TrainConfig::from_file(&text, &path.display().to_string())?
-                }
-                None => TrainConfig::default(),
-            };
-            if let Some(s) = scene {
-                config.scene = s;
-            }
-            if let Some(m) = method {
-                config.method = m;
-            }
-            if let Some(c) = controller {
-                config.controller = c;
-            }
-            if let Some(s) = seed {
-                config.seed = s;
-            }
-            for s in &sets {
-                config.set(s)?;
-            }
-            if let Some(p) = init_primitive {
-                config.init_primitive = Some(p.display().to_string());
-            }
-            let dir = out.unwrap_or_else(|| crate::train::default_run_dir(&config));
-            Run::create(
-                &dir,
-                config,
-                &robot.unwrap_or_else(RobotFiles::ant),
-                cancel.clone(),
-            )?
-        }
+    let (generations, quiet) = (args.generations, args.quiet);
+    let outcome = if args.mpi {
+        train_over_mpi(args, pool, &cancel)?
+    } else {
+        let mut run = open_or_create(args, &cancel)?;
+        announce(&run, pool.current_num_threads(), 1, quiet);
+        pool.install(|| {
+            let noise = build_noise(&run, quiet);
+            run.train_until(generations, &noise, &crate::es::Threads::default(), quiet)
+        })?
     };
-    if !quiet {
-        eprintln!(
-            "run {}: {} on {}, {} policies x {} episodes x {} steps; building the noise table ({} values, {:.1} GB) on {} thread(s)",
-            run.dir.display(),
-            match run.config.method {
-                Method::Shes => "SHES",
-                Method::Es => "S-ES",
-            },
-            run.config.scene,
-            run.config.policies,
-            run.config.episodes,
-            run.config.episode_steps,
-            run.config.noise_table_size,
-            run.config.noise_table_size as f64 * 4e-9,
-            pool.current_num_threads()
-        );
-    }
-    let outcome = pool.install(|| -> Result<Outcome> {
-        let built = std::time::Instant::now();
-        let noise = crate::es::NoiseTable::new(run.config.noise_table_size, run.config.noise_seed);
-        if !quiet {
-            eprintln!(
-                "noise table built in {:.1} s; generation {} starts",
-                built.elapsed().as_secs_f64(),
-                run.generation() + 1
-            );
-        }
-        run.train_until(generations, &noise, &crate::es::Threads::default(), quiet)
-    })?;
     match outcome {
-        Outcome::Finished => {
-            if !quiet {
-                eprintln!(
-                    "done: {} at generation {}; learning curve in {}",
-                    run.dir.display(),
-                    run.generation(),
-                    run.dir.join("learning_curve.svg").display()
-                );
-            }
-            Ok(())
-        }
+        Outcome::Finished => Ok(()),
         Outcome::Interrupted => Err(Interrupted {
             exit_code: if terminated.load(Ordering::SeqCst) {
                 143
@@ -463,6 +365,161 @@ fn train(args: TrainArgs) -> Result<()> {
         }
         .into()),
     }
+}
+
+/// Every rank: rank 0 opens or creates the run and shares it; each rank
+/// trains its share of every generation on `pool`'s thread count.
+#[cfg(feature = "mpi")]
+fn train_over_mpi(
+    args: TrainArgs,
+    pool: rayon::ThreadPool,
+    cancel: &Arc<AtomicBool>,
+) -> Result<Outcome> {
+    let mpi = crate::cluster::mpi::Mpi::init()?;
+    let (generations, quiet) = (args.generations, args.quiet);
+    let made = (mpi.rank() == 0).then(|| open_or_create(args, cancel));
+    let mut run = mpi.share_run(made, cancel.clone())?;
+    // MPI is called from this (the main) thread only: the rank's threads
+    // are the global pool, which every parallel loop of the step uses.
+    let threads = pool.current_num_threads();
+    drop(pool);
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build_global()
+        .context("cannot start the rank's threads")?;
+    announce(&run, threads, mpi.ranks(), quiet || mpi.rank() != 0);
+    let noise = build_noise(&run, quiet || mpi.rank() != 0);
+    let evaluator = mpi.evaluator();
+    let outcome = run.train_until(generations, &noise, &evaluator, quiet)?;
+    if !quiet && mpi.rank() == 0 {
+        eprintln!(
+            "rank 0 sent {:.1} kB of outcomes ({} generations here)",
+            evaluator.bytes_sent() as f64 / 1e3,
+            run.generation()
+        );
+    }
+    Ok(outcome)
+}
+
+#[cfg(not(feature = "mpi"))]
+fn train_over_mpi(_: TrainArgs, _: rayon::ThreadPool, _: &Arc<AtomicBool>) -> Result<Outcome> {
+    bail!(
+        "--mpi: this shes was built without MPI; build it with `cargo build --release --features mpi` \
+         (needs an MPI library and libclang, see README)"
+    )
+}
+
+/// The run `args` name: the one in `--resume`'s folder, or a new one.
+fn open_or_create(args: TrainArgs, cancel: &Arc<AtomicBool>) -> Result<Run> {
+    let TrainArgs {
+        scene,
+        method,
+        controller,
+        config: config_file,
+        sets,
+        init_primitive,
+        seed,
+        out,
+        resume,
+        robot,
+        ..
+    } = args;
+    let robot = robot.given()?;
+    if let Some(dir) = resume {
+        let changed: Vec<&str> = [
+            ("--scene", scene.is_some()),
+            ("--method", method.is_some()),
+            ("--controller", controller.is_some()),
+            ("--config", config_file.is_some()),
+            ("--set", !sets.is_empty()),
+            ("--init-primitive", init_primitive.is_some()),
+            ("--seed", seed.is_some()),
+            ("--out", out.is_some()),
+        ]
+        .into_iter()
+        .filter_map(|(flag, given)| given.then_some(flag))
+        .collect();
+        if !changed.is_empty() {
+            bail!(
+                "--resume continues a run with its saved config: {} cannot be given with it (only --generations, --threads, --quiet, --mpi)",
+                changed.join(", ")
+            );
+        }
+        return Run::open(&dir, robot.as_ref(), cancel.clone());
+    }
+    let mut config = match &config_file {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))?;
+            TrainConfig::from_file(&text, &path.display().to_string())?
+        }
+        None => TrainConfig::default(),
+    };
+    if let Some(s) = scene {
+        config.scene = s;
+    }
+    if let Some(m) = method {
+        config.method = m;
+    }
+    if let Some(c) = controller {
+        config.controller = c;
+    }
+    if let Some(s) = seed {
+        config.seed = s;
+    }
+    for s in &sets {
+        config.set(s)?;
+    }
+    if let Some(p) = init_primitive {
+        config.init_primitive = Some(p.display().to_string());
+    }
+    let dir = out.unwrap_or_else(|| crate::train::default_run_dir(&config));
+    Run::create(
+        &dir,
+        config,
+        &robot.unwrap_or_else(RobotFiles::ant),
+        cancel.clone(),
+    )
+}
+
+/// One line on what is about to train.
+fn announce(run: &Run, threads: usize, ranks: usize, quiet: bool) {
+    if quiet {
+        return;
+    }
+    let c = &run.config;
+    let workers = match ranks {
+        1 => format!("{threads} thread(s)"),
+        r => format!("{r} MPI ranks x {threads} thread(s)"),
+    };
+    eprintln!(
+        "run {}: {} on {}, {} policies x {} episodes x {} steps, on {workers}; building the noise table ({} values, {:.1} GB)",
+        run.dir.display(),
+        match c.method {
+            Method::Shes => "SHES",
+            Method::Es => "S-ES",
+        },
+        c.scene,
+        c.policies,
+        c.episodes,
+        c.episode_steps,
+        c.noise_table_size,
+        c.noise_table_size as f64 * 4e-9,
+    );
+}
+
+/// The run's noise table, its build time reported.
+fn build_noise(run: &Run, quiet: bool) -> crate::es::NoiseTable {
+    let built = std::time::Instant::now();
+    let noise = crate::es::NoiseTable::new(run.config.noise_table_size, run.config.noise_seed);
+    if !quiet {
+        eprintln!(
+            "noise table built in {:.1} s; generation {} starts",
+            built.elapsed().as_secs_f64(),
+            run.generation() + 1
+        );
+    }
+    noise
 }
 
 pub fn run() -> Result<()> {

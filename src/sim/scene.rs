@@ -12,11 +12,11 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-use crate::physics::StaticBox;
+use crate::sim::physics::StaticBox;
 
-pub const MAZE_TOML: &str = include_str!("../scenes/ant_maze.toml");
-pub const GATHER_TOML: &str = include_str!("../scenes/ant_gather.toml");
-pub const FLAGRUN_TOML: &str = include_str!("../scenes/ant_flagrun.toml");
+pub const MAZE_TOML: &str = include_str!("../../scenes/ant_maze.toml");
+pub const GATHER_TOML: &str = include_str!("../../scenes/ant_gather.toml");
+pub const FLAGRUN_TOML: &str = include_str!("../../scenes/ant_flagrun.toml");
 
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {

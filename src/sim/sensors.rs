@@ -11,7 +11,7 @@
 
 use std::f64::consts::PI;
 
-use crate::scene::{Falloff, SensorConfig};
+use crate::sim::scene::{Falloff, SensorConfig};
 
 /// Wraps an angle to [−π, π).
 pub fn wrap_angle(a: f64) -> f64 {

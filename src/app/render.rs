@@ -7,8 +7,8 @@ use std::fmt::Write as _;
 use crate::env::gather::Object;
 use crate::env::{Env, Mode, Scenario};
 use crate::es::EsState;
-use crate::physics::StaticBox;
-use crate::scene::Scene;
+use crate::sim::physics::StaticBox;
+use crate::sim::scene::Scene;
 use crate::train::chart::escape;
 use crate::train::learner::{Learner, Recording};
 

@@ -10,8 +10,8 @@ use anyhow::{Context, Result};
 use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 use serde::Serialize;
 
-use crate::physics::{Base, PhysicsConfig, World};
-use crate::robot::RobotModel;
+use crate::sim::physics::{Base, PhysicsConfig, World};
+use crate::sim::robot::RobotModel;
 
 /// Result of `shes bench physics`.
 #[derive(Debug, Serialize)]
@@ -370,7 +370,7 @@ fn time_env(env: &mut dyn crate::env::Env, controls: &[Vec<f64>]) -> f64 {
 fn time_walls(
     model: &RobotModel,
     config: &PhysicsConfig,
-    walls: &[crate::physics::StaticBox],
+    walls: &[crate::sim::physics::StaticBox],
     controls: &[Vec<f64>],
 ) -> f64 {
     let fresh = || World::with_walls(model, config, Base::Free, walls);
@@ -399,7 +399,7 @@ pub fn env(model: &RobotModel, config: &PhysicsConfig, runs: usize, steps: usize
     use crate::env::gather::AntGather;
     use crate::env::maze::AntMaze;
     use crate::env::{Env, Mode};
-    use crate::scene::Scene;
+    use crate::sim::scene::Scene;
     let controls = random_controls(model, steps, 1);
     let Ok(Scene::Maze(maze)) = Scene::load("maze") else {
         unreachable!("built-in maze")
@@ -465,7 +465,7 @@ pub fn rollout(model: &RobotModel, runs: usize) -> Result<RolloutBench> {
         noise_table_size: 10_000_000,
         ..TrainConfig::default()
     };
-    let scene = crate::scene::Scene::load("gather")?;
+    let scene = crate::sim::scene::Scene::load("gather")?;
     let world = config.scenario(scene, model.clone());
     let cancel = AtomicBool::new(false);
     let learner = crate::train::learner::build(&config, &world)?;

@@ -23,9 +23,9 @@ use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use serde::Deserialize;
 
 /// The built-in Ant, embedded so that the binary runs from any folder.
-pub const ANT_URDF: &str = include_str!("../robots/ant.urdf");
+pub const ANT_URDF: &str = include_str!("../../robots/ant.urdf");
 /// The built-in Ant's companion parameters.
-pub const ANT_PARAMS: &str = include_str!("../robots/ant.toml");
+pub const ANT_PARAMS: &str = include_str!("../../robots/ant.toml");
 
 /// Errors from reading or validating a robot description. Each names the
 /// file and, where there is one, the element or field at fault.

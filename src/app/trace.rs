@@ -14,8 +14,8 @@ use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 
-use crate::physics::{Base, PhysicsConfig, World};
-use crate::robot::RobotModel;
+use crate::sim::physics::{Base, PhysicsConfig, World};
+use crate::sim::robot::RobotModel;
 
 /// Parses a controls CSV; `name` is the file named in errors.
 pub fn parse_controls(text: &str, name: &str, width: usize) -> Result<Vec<Vec<f64>>> {

@@ -1,0 +1,12 @@
+//! The application: the `shes` command and what only it uses.
+//!
+//! - [`cli`]: the command line, one validated configuration per verb;
+//! - [`bench`]: throughput measurements (`shes bench`);
+//! - [`render`]: top-down SVG pictures of episodes;
+//! - [`trace`]: open-loop control files in, state traces out (the
+//!   validation path against MuJoCo).
+
+pub mod bench;
+pub mod cli;
+pub mod render;
+pub mod trace;

@@ -1,0 +1,175 @@
+//! MPI ranks as an [`Evaluator`], and a run shared by every rank (the
+//! `mpi` feature: rsmpi over the system's MPI library).
+//!
+//! Only the main thread of each rank calls MPI (`MPI_THREAD_FUNNELED`); the
+//! rank's rayon pool runs its share of the work items. Per generation the
+//! ranks exchange one byte each (whether any was cancelled, an allreduce)
+//! and then every rank's encoded outcomes (an allgather). A rank that dies
+//! makes the MPI library end the job (its default error handler aborts the
+//! others, and `mpiexec` reports which rank failed); `--resume` continues
+//! from the last checkpoint with any number of ranks.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
+use anyhow::{Result, bail};
+use mpi::collective::SystemOperation;
+use mpi::datatype::PartitionMut;
+use mpi::topology::SimpleCommunicator;
+use mpi::traits::*;
+use mpi::{Count, Threading};
+
+use super::{Bundle, share};
+use crate::es::checkpoint::{Reader, Writer};
+use crate::es::evaluator::{Evaluator, Threads};
+use crate::es::method::{Generation, Method};
+use crate::es::work::{Outcome, WorkItem};
+use crate::train::Run;
+
+/// MPI, initialised; finalised when dropped.
+pub struct Mpi {
+    _universe: mpi::environment::Universe,
+    world: SimpleCommunicator,
+}
+
+impl Mpi {
+    pub fn init() -> Result<Mpi> {
+        let Some((universe, threading)) = mpi::initialize_with_threading(Threading::Funneled)
+        else {
+            bail!("MPI is already initialised");
+        };
+        if threading < Threading::Funneled {
+            bail!("the MPI library offers {threading:?} threading; shes needs Funneled");
+        }
+        let world = universe.world();
+        Ok(Mpi {
+            _universe: universe,
+            world,
+        })
+    }
+
+    pub fn rank(&self) -> usize {
+        self.world.rank() as usize
+    }
+
+    pub fn ranks(&self) -> usize {
+        self.world.size() as usize
+    }
+
+    /// Every rank's copy of the run rank 0 made (`made` on rank 0; ignored
+    /// elsewhere). If rank 0 failed, every rank returns an error (rank 0's
+    /// own).
+    pub fn share_run(&self, made: Option<Result<Run>>, cancel: Arc<AtomicBool>) -> Result<Run> {
+        let root = self.world.process_at_rank(0);
+        if self.rank() == 0 {
+            let run = made.expect("rank 0 makes the run");
+            let bytes = run
+                .as_ref()
+                .map_or_else(|_| Vec::new(), |r| Bundle::of(r).encode());
+            let mut len = bytes.len() as u64;
+            root.broadcast_into(&mut len);
+            let mut bytes = bytes;
+            if len > 0 {
+                root.broadcast_into(&mut bytes[..]);
+            }
+            return run;
+        }
+        let mut len = 0u64;
+        root.broadcast_into(&mut len);
+        if len == 0 {
+            bail!("rank 0 could not start the run (its error is above)");
+        }
+        let mut bytes = vec![0u8; len as usize];
+        root.broadcast_into(&mut bytes[..]);
+        Bundle::decode(&bytes)?.into_run(cancel)
+    }
+
+    /// The evaluator over every rank, each on its current rayon pool.
+    pub fn evaluator(&self) -> MpiEvaluator<'_> {
+        MpiEvaluator {
+            world: &self.world,
+            local: Threads::default(),
+            sent: AtomicU64::new(0),
+        }
+    }
+}
+
+/// Each rank runs its [`share`] of the items on its threads; the outcomes
+/// are gathered in rank order, which is item order.
+pub struct MpiEvaluator<'a> {
+    world: &'a SimpleCommunicator,
+    local: Threads,
+    /// Bytes this rank has sent in outcome gathers so far.
+    sent: AtomicU64,
+}
+
+impl MpiEvaluator<'_> {
+    /// Bytes of encoded outcomes this rank has contributed so far.
+    pub fn bytes_sent(&self) -> u64 {
+        self.sent.load(Ordering::Relaxed)
+    }
+}
+
+impl Evaluator for MpiEvaluator<'_> {
+    fn evaluate(
+        &self,
+        method: &dyn Method,
+        generation: &Generation,
+        items: &[WorkItem],
+        cancel: &AtomicBool,
+    ) -> Option<Vec<Outcome>> {
+        let (rank, ranks) = (self.world.rank() as usize, self.world.size() as usize);
+        let mine = share(items.len(), ranks, rank);
+        let local = self
+            .local
+            .evaluate(method, generation, &items[mine], cancel);
+        // Every rank learns whether any was cancelled (a signal reaches the
+        // ranks at different moments), so that all stop at the same
+        // generation.
+        let stopped = u8::from(local.is_none() || cancel.load(Ordering::Relaxed));
+        let mut any_stopped = 0u8;
+        self.world
+            .all_reduce_into(&stopped, &mut any_stopped, SystemOperation::max());
+        if any_stopped != 0 {
+            cancel.store(true, Ordering::Relaxed);
+            return None;
+        }
+        let mut w = Writer::default();
+        for o in local.expect("not cancelled") {
+            o.encode(&mut w);
+        }
+        let send = w.bytes;
+        self.sent.fetch_add(send.len() as u64, Ordering::Relaxed);
+        let mut counts: Vec<Count> = vec![0; ranks];
+        self.world
+            .all_gather_into(&(send.len() as Count), &mut counts[..]);
+        let displs: Vec<Count> = counts
+            .iter()
+            .scan(0, |at, &n| {
+                let start = *at;
+                *at += n;
+                Some(start)
+            })
+            .collect();
+        let total = counts.iter().map(|&n| n as usize).sum();
+        let mut received = vec![0u8; total];
+        {
+            let mut partition = PartitionMut::new(&mut received[..], &counts[..], &displs[..]);
+            self.world
+                .all_gather_varcount_into(&send[..], &mut partition);
+        }
+        let mut r = Reader::new(&received, "outcomes gathered from the ranks");
+        let outcomes: Result<Vec<Outcome>, _> =
+            (0..items.len()).map(|_| Outcome::decode(&mut r)).collect();
+        match outcomes {
+            Ok(o) if r.is_done() => Some(o),
+            // Every rank runs the same build: garbage here is a bug, and
+            // ranks that disagreed on the state would diverge silently.
+            _ => self.world.abort(70),
+        }
+    }
+
+    fn items_done(&self) -> &AtomicU64 {
+        self.local.items_done()
+    }
+}

@@ -1,0 +1,12 @@
+//! The simulator: what the envs are made of, with no notion of learning.
+//!
+//! - [`robot`]: the robot description (URDF + parameters file) as plain data;
+//! - [`physics`]: that robot on Rapier, stepped and read out in MuJoCo's
+//!   `qpos`/`qvel` conventions;
+//! - [`scene`]: the Ant Maze, Ant Gather and Flagrun layouts, as data;
+//! - [`sensors`]: the Gather food and poison range sensors.
+
+pub mod physics;
+pub mod robot;
+pub mod scene;
+pub mod sensors;
