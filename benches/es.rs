@@ -1,5 +1,5 @@
 //! The optimiser's hot spots: the policy forward pass, a generation's
-//! update (ask + tell, excluding rollouts), and building the noise table.
+//! update (work items + fold, excluding rollouts), and building the noise table.
 //! The same fixtures as `shes bench mlp|es|noise` (the figures of record);
 //! a plain harness, as criterion builds C.
 //!
@@ -22,7 +22,7 @@ fn main() {
         std::hint::black_box(out[0]);
     });
     let fixture = EsFixture::new();
-    time_per_call("es_ask_tell_256_rollouts_75k_params", 10, || {
+    time_per_call("es_work_fold_256_rollouts_75k_params", 10, || {
         std::hint::black_box(fixture.update());
     });
     time_per_call("noise_table_build_25M", 5, || {

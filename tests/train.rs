@@ -728,3 +728,16 @@ fn checkpoints_match_golden_hashes() {
     }
     assert!(moved.is_empty(), "checkpoint bytes moved: {moved:?}");
 }
+
+/// Without the `mpi` feature, `--mpi` is a clear error, before any folder.
+#[cfg(not(feature = "mpi"))]
+#[test]
+fn mpi_without_the_feature_says_how_to_build_it() {
+    let dir = temp_dir("no-mpi");
+    let run = dir.join("run");
+    let out = train(&[&["--mpi"], TINY].concat(), &run);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("--features mpi"), "{err}");
+    assert!(!run.exists());
+}

@@ -260,7 +260,8 @@ pub fn mlp(runs: usize) -> MlpBench {
 pub struct EsBench {
     pub population: usize,
     pub params: usize,
-    /// Milliseconds of ask + tell per generation, rollouts excluded (median).
+    /// Milliseconds of work items + fold per generation, rollouts excluded
+    /// (median).
     pub es_generation_overhead_ms: f64,
     pub threads: usize,
 }

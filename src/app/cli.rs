@@ -260,7 +260,7 @@ enum BenchWhat {
     Noise,
     /// The policy forward pass.
     Mlp,
-    /// A generation's ask + tell, rollouts excluded.
+    /// A generation's work items and their fold (the update), rollouts excluded.
     Es,
     /// Whole SHES generations on Gather, 1 and 2 threads.
     Rollout,
@@ -348,7 +348,7 @@ fn train(args: TrainArgs) -> Result<()> {
         train_over_mpi(args, pool, &cancel)?
     } else {
         let mut run = open_or_create(args, &cancel)?;
-        announce(&run, pool.current_num_threads(), 1, quiet);
+        announce(&run, pool.current_num_threads(), None, quiet);
         pool.install(|| {
             let noise = build_noise(&run, quiet);
             run.train_until(generations, &noise, &crate::es::Threads::default(), quiet)
@@ -387,15 +387,20 @@ fn train_over_mpi(
         .num_threads(threads)
         .build_global()
         .context("cannot start the rank's threads")?;
-    announce(&run, threads, mpi.ranks(), quiet || mpi.rank() != 0);
+    announce(&run, threads, Some(mpi.ranks()), quiet || mpi.rank() != 0);
     let noise = build_noise(&run, quiet || mpi.rank() != 0);
     let evaluator = mpi.evaluator();
     let outcome = run.train_until(generations, &noise, &evaluator, quiet)?;
-    if !quiet && mpi.rank() == 0 {
+    let t = evaluator.traffic();
+    if !quiet && mpi.rank() == 0 && t.generations > 0 {
+        let per = |x: f64| x / t.generations as f64;
         eprintln!(
-            "rank 0 sent {:.1} kB of outcomes ({} generations here)",
-            evaluator.bytes_sent() as f64 / 1e3,
-            run.generation()
+            "MPI, per generation: {:.1} kB of outcomes gathered to every rank ({:.1} kB from rank 0), \
+             {:.2} ms in the gather, {:.0} ms waiting for the slowest rank",
+            per(t.bytes_gathered as f64) / 1e3,
+            per(t.bytes_sent as f64) / 1e3,
+            per(t.gather_s) * 1e3,
+            per(t.wait_s) * 1e3
         );
     }
     Ok(outcome)
@@ -482,15 +487,17 @@ fn open_or_create(args: TrainArgs, cancel: &Arc<AtomicBool>) -> Result<Run> {
     )
 }
 
-/// One line on what is about to train.
-fn announce(run: &Run, threads: usize, ranks: usize, quiet: bool) {
+/// One line on what is about to train, on `threads` threads (per MPI
+/// rank, with `ranks`).
+fn announce(run: &Run, threads: usize, ranks: Option<usize>, quiet: bool) {
     if quiet {
         return;
     }
     let c = &run.config;
+    let threads = render::plural(threads, "thread");
     let workers = match ranks {
-        1 => format!("{threads} thread(s)"),
-        r => format!("{r} MPI ranks x {threads} thread(s)"),
+        None => threads,
+        Some(r) => format!("{} x {threads}", render::plural(r, "MPI rank")),
     };
     eprintln!(
         "run {}: {} on {}, {} policies x {} episodes x {} steps, on {workers}; building the noise table ({} values, {:.1} GB)",
@@ -790,7 +797,7 @@ pub fn run() -> Result<()> {
                 let b = bench::es_overhead(runs.max(5));
                 if !json {
                     println!(
-                        "es ask+tell, {} rollouts, {} params: {:.2} ms on {} thread(s) (median)",
+                        "es work items + fold, {} rollouts, {} params: {:.2} ms on {} thread(s) (median)",
                         b.population, b.params, b.es_generation_overhead_ms, b.threads
                     );
                 }

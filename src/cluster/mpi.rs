@@ -10,7 +10,9 @@
 //! from the last checkpoint with any number of ranks.
 
 use std::sync::Arc;
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::Instant;
 
 use anyhow::{Result, bail};
 use mpi::collective::SystemOperation;
@@ -89,7 +91,7 @@ impl Mpi {
         MpiEvaluator {
             world: &self.world,
             local: Threads::default(),
-            sent: AtomicU64::new(0),
+            traffic: Mutex::new(Traffic::default()),
         }
     }
 }
@@ -99,14 +101,27 @@ impl Mpi {
 pub struct MpiEvaluator<'a> {
     world: &'a SimpleCommunicator,
     local: Threads,
-    /// Bytes this rank has sent in outcome gathers so far.
-    sent: AtomicU64,
+    traffic: Mutex<Traffic>,
+}
+
+/// What this rank's exchanges cost so far.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Traffic {
+    pub generations: u64,
+    /// Bytes of encoded outcomes this rank sent, and all ranks' together
+    /// (what every rank received).
+    pub bytes_sent: u64,
+    pub bytes_gathered: u64,
+    /// Seconds in the cancellation allreduce, which waits for the slowest
+    /// rank to finish its share, and in the outcome allgather after it
+    /// (the ranks in step: the exchange itself).
+    pub wait_s: f64,
+    pub gather_s: f64,
 }
 
 impl MpiEvaluator<'_> {
-    /// Bytes of encoded outcomes this rank has contributed so far.
-    pub fn bytes_sent(&self) -> u64 {
-        self.sent.load(Ordering::Relaxed)
+    pub fn traffic(&self) -> Traffic {
+        *self.traffic.lock().expect("not poisoned")
     }
 }
 
@@ -128,8 +143,10 @@ impl Evaluator for MpiEvaluator<'_> {
         // generation.
         let stopped = u8::from(local.is_none() || cancel.load(Ordering::Relaxed));
         let mut any_stopped = 0u8;
+        let waited = Instant::now();
         self.world
             .all_reduce_into(&stopped, &mut any_stopped, SystemOperation::max());
+        let wait_s = waited.elapsed().as_secs_f64();
         if any_stopped != 0 {
             cancel.store(true, Ordering::Relaxed);
             return None;
@@ -139,7 +156,7 @@ impl Evaluator for MpiEvaluator<'_> {
             o.encode(&mut w);
         }
         let send = w.bytes;
-        self.sent.fetch_add(send.len() as u64, Ordering::Relaxed);
+        let gathered = Instant::now();
         let mut counts: Vec<Count> = vec![0; ranks];
         self.world
             .all_gather_into(&(send.len() as Count), &mut counts[..]);
@@ -158,6 +175,13 @@ impl Evaluator for MpiEvaluator<'_> {
             self.world
                 .all_gather_varcount_into(&send[..], &mut partition);
         }
+        let mut t = self.traffic.lock().expect("not poisoned");
+        t.generations += 1;
+        t.bytes_sent += send.len() as u64;
+        t.bytes_gathered += total as u64;
+        t.wait_s += wait_s;
+        t.gather_s += gathered.elapsed().as_secs_f64();
+        drop(t);
         let mut r = Reader::new(&received, "outcomes gathered from the ranks");
         let outcomes: Result<Vec<Outcome>, _> =
             (0..items.len()).map(|_| Outcome::decode(&mut r)).collect();
