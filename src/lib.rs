@@ -8,7 +8,7 @@
 //! - [`env`]: the environments (Gymnasium-shaped `reset`/`step`), the one
 //!   registry that builds them, the one episode loop;
 //! - [`policy`]: the tanh MLP over a flat parameter vector and the running
-//!   observation normalisation;
+//!   observation normalisation (beside `env`: neither uses the other);
 //! - [`es`]: Scalable Evolution Strategies: noise table, ranks, Adam, the
 //!   method/work-item seam, evaluators, checkpoints, toy problems;
 //! - [`hrl`]: the SHES hierarchy (controller, primitive, goal encodings,
@@ -18,7 +18,8 @@
 //! - [`cluster`]: training over MPI ranks (the `mpi` feature);
 //! - [`app`]: the `shes` command and what only it uses: throughput
 //!   benchmarks, episode pictures, open-loop traces;
-//! - [`fsutil`]: atomic file writes.
+//! - [`rng`], [`fsutil`]: seeded random streams and atomic file writes,
+//!   which every layer may use.
 
 pub mod app;
 pub mod cluster;
@@ -27,5 +28,6 @@ pub mod es;
 pub mod fsutil;
 pub mod hrl;
 pub mod policy;
+pub mod rng;
 pub mod sim;
 pub mod train;

@@ -2,7 +2,7 @@
 
 use rand::{RngExt, rngs::Xoshiro256PlusPlus};
 
-use crate::policy::mlp::standard_normal;
+use crate::rng::standard_normal;
 use crate::sim::physics::{Base, PhysicsConfig, PhysicsError, StaticBox, World};
 use crate::sim::robot::RobotModel;
 use crate::sim::scene::Start;

@@ -5,8 +5,7 @@
 use rand::{SeedableRng, rngs::Xoshiro256PlusPlus};
 
 use super::{Env, Info};
-use crate::es::noise::derive_seed;
-use crate::policy::mlp::standard_normal;
+use crate::rng::{derive_seed, standard_normal};
 
 /// Chooses actions.
 pub trait Agent {

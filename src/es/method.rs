@@ -310,37 +310,78 @@ impl<T: Task> Worker for FlatWorker<'_, T> {
         let (config, task) = (self.method.config(), &self.method.task);
         generation.perturbed(0, item.perturbations[0], config.sigma, &mut self.params);
         let mut obs = item.record_obs.then(|| ObsStats::zeros(task.obs_dim()));
-        let (mut total, mut steps) = (0.0, 0);
-        let mut tally = Tally::default();
-        for &seed in &item.episode_seeds {
-            if cancel.load(Ordering::Relaxed) {
-                return None;
-            }
+        let mut outcome = run_rollout(item, 1, cancel, |seed| {
             let ctx = EpisodeContext {
                 seed,
                 obs_norm: &generation.norms[0],
                 action_noise: config.action_noise,
             };
             match task.episode(&self.params, &ctx, obs.as_mut()) {
-                Ok(ep) if ep.ret.is_finite() => {
-                    steps += ep.steps;
-                    tally.add(&ep.tally);
-                    tally.episodes += 1;
-                    total += ep.ret;
-                }
-                Ok(Episode { steps: s, .. }) | Err(EpisodeFailure { steps: s, .. }) => {
-                    return Some(Outcome::failure(1, steps + s, tally));
-                }
+                Ok(ep) => Played {
+                    returns: vec![ep.ret],
+                    steps: ep.steps,
+                    failed: false,
+                    tally: ep.tally,
+                },
+                Err(f) => Played {
+                    returns: vec![f64::NAN],
+                    steps: f.steps,
+                    failed: true,
+                    tally: Tally::default(),
+                },
             }
+        })?;
+        if !outcome.failed {
+            outcome.obs = obs.into_iter().collect();
         }
-        Some(Outcome {
-            fitness: vec![total / item.episode_seeds.len() as f64],
-            steps,
-            failed: false,
-            tally,
-            obs: obs.into_iter().collect(),
-        })
+        Some(outcome)
     }
+}
+
+/// One episode of a rollout: each network's return, its steps, whether
+/// the physics failed, its diagnostics.
+pub struct Played {
+    pub returns: Vec<f64>,
+    pub steps: u64,
+    pub failed: bool,
+    pub tally: Tally,
+}
+
+/// Runs `item`'s episodes, `episode` given each seed, into an outcome of
+/// `networks` fitnesses, each its mean return. The first failure (or
+/// non-finite return) ends it and ranks it lowest. The caller adds the
+/// recorded statistics. `None` if `cancel` is raised between episodes.
+pub fn run_rollout(
+    item: &WorkItem,
+    networks: usize,
+    cancel: &AtomicBool,
+    mut episode: impl FnMut(u64) -> Played,
+) -> Option<Outcome> {
+    let mut totals = vec![0.0; networks];
+    let (mut steps, mut tally) = (0, Tally::default());
+    for &seed in &item.episode_seeds {
+        if cancel.load(Ordering::Relaxed) {
+            return None;
+        }
+        let played = episode(seed);
+        steps += played.steps;
+        if played.failed || played.returns.iter().any(|r| !r.is_finite()) {
+            return Some(Outcome::failure(networks, steps, tally));
+        }
+        tally.add(&played.tally);
+        tally.episodes += 1;
+        for (total, r) in totals.iter_mut().zip(&played.returns) {
+            *total += r;
+        }
+    }
+    let n = item.episode_seeds.len() as f64;
+    Some(Outcome {
+        fitness: totals.iter().map(|t| t / n).collect(),
+        steps,
+        failed: false,
+        tally,
+        obs: Vec::new(),
+    })
 }
 
 /// Returns of `episodes` episodes of the unperturbed parameters θ with no

@@ -10,6 +10,8 @@
 use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 use rayon::prelude::*;
 
+pub use crate::rng::derive_seed;
+
 /// Values per independently seeded chunk (4 MiB of f32).
 const CHUNK: usize = 1 << 20;
 
@@ -21,15 +23,6 @@ pub const DEFAULT_SIZE: usize = 250_000_000;
 pub struct NoiseTable {
     values: Vec<f32>,
     seed: u64,
-}
-
-/// A seed for sub-stream `index` of `seed` (SplitMix64 finaliser): distinct
-/// inputs give well-spread, independent-looking seeds.
-pub fn derive_seed(seed: u64, index: u64) -> u64 {
-    let mut z = seed ^ index.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 fn fill_chunk(seed: u64, chunk_index: usize, out: &mut [f32]) {

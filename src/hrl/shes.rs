@@ -12,17 +12,19 @@
 //! Randomness derives from (seed, generation, rollout, episode) and results
 //! are gathered in rollout order, so any thread count gives the same bits.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 
 use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 
 use super::{Hierarchy, ObsSinks, Policies, Scratch, run_episode};
 use crate::env::Env;
-use crate::es::method::{Generation, Method, Metrics, Worker, finish_generation, ranks_of};
+use crate::es::method::{
+    Generation, Method, Metrics, Played, Worker, finish_generation, ranks_of, run_rollout,
+};
 use crate::es::noise::{NoiseTable, derive_seed};
 use crate::es::strategy::ConfigError;
 use crate::es::work::{Outcome, Perturbation, WorkItem};
-use crate::es::{EsConfig, EsState, Strategy, Tally};
+use crate::es::{EsConfig, EsState, Strategy};
 use crate::policy::ObsStats;
 
 /// The co-evolution: the hierarchy's shape, the ES settings of each
@@ -234,43 +236,33 @@ impl<F: Fn() -> Box<dyn Env> + Sync> Worker for ShesWorker<'_, F> {
                 ObsStats::zeros(h.primitive.inputs()),
             ]
         });
-        let (mut env_total, mut primitive_total, mut steps) = (0.0, 0.0, 0);
-        let mut tally = Tally::default();
-        for &seed in &item.episode_seeds {
-            if cancel.load(Ordering::Relaxed) {
-                return None;
-            }
+        let (env, scratch) = (&mut self.env, &mut self.scratch);
+        let mut outcome = run_rollout(item, 2, cancel, |seed| {
             let sinks = obs.as_mut().map(|[controller, primitive]| ObsSinks {
                 controller,
                 primitive,
             });
             let ep = run_episode(
                 h,
-                self.env.as_mut(),
+                env.as_mut(),
                 &policies,
                 seed,
                 config.action_noise,
-                &mut self.scratch,
+                scratch,
                 sinks,
                 None,
                 None,
             );
-            steps += ep.end.steps;
-            if ep.end.failed || !ep.end.env_return.is_finite() || !ep.primitive_return.is_finite() {
-                return Some(Outcome::failure(2, steps, tally));
+            Played {
+                returns: vec![ep.end.env_return, ep.primitive_return],
+                steps: ep.end.steps,
+                failed: ep.end.failed,
+                tally: ep.tally,
             }
-            tally.add(&ep.tally);
-            tally.episodes += 1;
-            env_total += ep.end.env_return;
-            primitive_total += ep.primitive_return;
+        })?;
+        if !outcome.failed {
+            outcome.obs = obs.into_iter().flatten().collect();
         }
-        let n = item.episode_seeds.len() as f64;
-        Some(Outcome {
-            fitness: vec![env_total / n, primitive_total / n],
-            steps,
-            failed: false,
-            tally,
-            obs: obs.into_iter().flatten().collect(),
-        })
+        Some(outcome)
     }
 }

@@ -8,10 +8,11 @@
 //! order (`y += x_i · W_i`, vectorised across outputs), so its bits do not
 //! depend on the vector width, and it allocates nothing.
 
-use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
+use rand::{SeedableRng, rngs::Xoshiro256PlusPlus};
 use serde::{Deserialize, Serialize};
 
 use super::tanh::tanh_in_place;
+pub use crate::rng::standard_normal;
 
 /// The shape of an MLP: input size, hidden sizes, output size, output scale.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -183,18 +184,6 @@ impl Mlp {
         }
         for (o, v) in out.iter_mut().zip(x.iter()) {
             *o = v * self.output_scale;
-        }
-    }
-}
-
-/// One N(0, 1) draw (polar method, portable `libm::log`).
-pub fn standard_normal(rng: &mut Xoshiro256PlusPlus) -> f32 {
-    loop {
-        let u: f64 = rng.random::<f64>() * 2.0 - 1.0;
-        let v: f64 = rng.random::<f64>() * 2.0 - 1.0;
-        let s = u * u + v * v;
-        if s < 1.0 && s > 0.0 {
-            return (u * (-2.0 * libm::log(s) / s).sqrt()) as f32;
         }
     }
 }
