@@ -91,112 +91,132 @@ enum Command {
     /// Train SHES (or the flat S-ES baseline) into a run folder.
     Train(TrainArgs),
     /// Evaluate a checkpoint with the paper's protocol (no action noise).
-    Eval {
-        /// A checkpoint: RUN/checkpoints/latest.ckpt or gen-NNNNNN.ckpt.
-        #[arg(long)]
-        checkpoint: PathBuf,
-        /// Evaluation episodes.
-        #[arg(long, default_value_t = 10)]
-        episodes: usize,
-        /// Seed of the evaluation episodes [default: the run's seed].
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Print one JSON object (scores per episode, goal-reach rate, mean
-        /// progress, generation, env steps, scene).
-        #[arg(long)]
-        json: bool,
-        /// Worker threads [default: all cores]; the result is the same.
-        #[arg(long)]
-        threads: Option<usize>,
-        #[command(flatten)]
-        robot: RobotArgs,
-    },
+    Eval(EvalArgs),
     /// Draw a run's learning curve (RUN/learning_curve.svg).
     Plot { run: PathBuf },
     /// Draw one metric of several runs against env steps: each argument is
     /// a group of run folders joined by commas (seeds of one setting),
     /// drawn as their mean ± one standard deviation.
-    Compare {
-        /// Groups of runs: `a-seed1,a-seed2 b-seed1,b-seed2` (a folder alone
-        /// is a group of one).
-        #[arg(required = true, value_name = "RUN[,RUN...]")]
-        groups: Vec<String>,
-        /// The metrics.jsonl key to draw (eval_score, eval_score_best,
-        /// controller_fitness_mean, primitive_fitness_mean, goal_reach_rate,
-        /// eval_goal_reach_rate, eval_mean_progress, ...).
-        #[arg(long, default_value = "eval_score")]
-        metric: String,
-        /// Output SVG file.
-        #[arg(long)]
-        out: PathBuf,
-    },
+    Compare(CompareArgs),
     /// Run open-loop controls and write the state trace (MuJoCo layout).
-    Trace {
-        /// Controls CSV: one row per env step, one column per actuator.
-        #[arg(long)]
-        controls: PathBuf,
-        /// Output trace CSV.
-        #[arg(long)]
-        out: PathBuf,
-        /// Weld the root at its start pose.
-        #[arg(long)]
-        fixed_base: bool,
-        /// Start qpos: nq comma-separated numbers (default: the reference reset).
-        #[arg(long, allow_hyphen_values = true)]
-        init_qpos: Option<String>,
-        #[command(flatten)]
-        robot: RobotArgs,
-    },
+    Trace(TraceArgs),
     /// Draw an episode top-down as SVG: open-loop controls, or a trained
     /// checkpoint (with each goal its controller set).
-    Render {
-        /// A built-in scene (maze, gather) or a scene file [default: gather,
-        /// or the checkpoint's].
-        #[arg(long)]
-        scene: Option<String>,
-        /// A trained checkpoint to run.
-        #[arg(long, conflicts_with = "controls")]
-        checkpoint: Option<PathBuf>,
-        /// Episode seed (targets, objects).
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Open-loop controls CSV (as for trace); zeros after its last row.
-        #[arg(long)]
-        controls: Option<PathBuf>,
-        /// Draw a training episode (the maze's random target) instead of the
-        /// evaluation protocol.
-        #[arg(long)]
-        training: bool,
-        /// Output SVG file.
-        #[arg(long)]
-        out: PathBuf,
-        #[command(flatten)]
-        robot: RobotArgs,
-    },
+    Render(RenderArgs),
     /// Measure throughput.
-    Bench {
-        /// What to measure.
-        #[arg(value_enum, default_value = "physics")]
-        what: BenchWhat,
-        /// Print one JSON object instead of a table.
-        #[arg(long)]
-        json: bool,
-        /// Runs to take the median over.
-        #[arg(long, default_value_t = 5)]
-        runs: usize,
-        /// Env steps per run.
-        #[arg(long, default_value_t = 5000)]
-        steps: usize,
-        /// Rapier solver iterations (default: the validated setting).
-        #[arg(long)]
-        solver_iterations: Option<usize>,
-        /// Rapier's semi-implicit Coriolis forces instead of the default
-        /// explicit ones (MuJoCo Euler's), for comparison.
-        #[arg(long)]
-        semi_implicit_coriolis: bool,
-        #[command(flatten)]
-        robot: RobotArgs,
-    },
+    Bench(BenchArgs),
+}
+
+/// `shes eval`'s flags.
+#[derive(clap::Args, Debug)]
+struct EvalArgs {
+    /// A checkpoint: RUN/checkpoints/latest.ckpt or gen-NNNNNN.ckpt.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// Evaluation episodes.
+    #[arg(long, default_value_t = 10)]
+    episodes: usize,
+    /// Seed of the evaluation episodes [default: the run's seed].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Print one JSON object (scores per episode, goal-reach rate, mean
+    /// progress, generation, env steps, scene).
+    #[arg(long)]
+    json: bool,
+    /// Worker threads [default: all cores]; the result is the same.
+    #[arg(long)]
+    threads: Option<usize>,
+    #[command(flatten)]
+    robot: RobotArgs,
+}
+
+/// `shes compare`'s arguments.
+#[derive(clap::Args, Debug)]
+struct CompareArgs {
+    /// Groups of runs: `a-seed1,a-seed2 b-seed1,b-seed2` (a folder alone
+    /// is a group of one).
+    #[arg(required = true, value_name = "RUN[,RUN...]")]
+    groups: Vec<String>,
+    /// The metrics.jsonl key to draw (eval_score, eval_score_best,
+    /// controller_fitness_mean, primitive_fitness_mean, goal_reach_rate,
+    /// eval_goal_reach_rate, eval_mean_progress, ...).
+    #[arg(long, default_value = "eval_score")]
+    metric: String,
+    /// Output SVG file.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// `shes trace`'s flags.
+#[derive(clap::Args, Debug)]
+struct TraceArgs {
+    /// Controls CSV: one row per env step, one column per actuator.
+    #[arg(long)]
+    controls: PathBuf,
+    /// Output trace CSV.
+    #[arg(long)]
+    out: PathBuf,
+    /// Weld the root at its start pose.
+    #[arg(long)]
+    fixed_base: bool,
+    /// Start qpos: nq comma-separated numbers (default: the reference reset).
+    #[arg(long, allow_hyphen_values = true)]
+    init_qpos: Option<String>,
+    #[command(flatten)]
+    robot: RobotArgs,
+}
+
+/// `shes render`'s flags.
+#[derive(clap::Args, Debug)]
+struct RenderArgs {
+    /// A built-in scene (maze, gather) or a scene file [default: gather,
+    /// or the checkpoint's].
+    #[arg(long)]
+    scene: Option<String>,
+    /// A trained checkpoint to run.
+    #[arg(long, conflicts_with = "controls")]
+    checkpoint: Option<PathBuf>,
+    /// Episode seed (targets, objects).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Open-loop controls CSV (as for trace); zeros after its last row.
+    #[arg(long)]
+    controls: Option<PathBuf>,
+    /// Draw a training episode (the maze's random target) instead of the
+    /// evaluation protocol.
+    #[arg(long)]
+    training: bool,
+    /// Output SVG file.
+    #[arg(long)]
+    out: PathBuf,
+    #[command(flatten)]
+    robot: RobotArgs,
+}
+
+/// `shes bench`'s arguments.
+#[derive(clap::Args, Debug)]
+struct BenchArgs {
+    /// What to measure.
+    #[arg(value_enum, default_value = "physics")]
+    what: BenchWhat,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Runs to take the median over.
+    #[arg(long, default_value_t = 5)]
+    runs: usize,
+    /// Env steps per run.
+    #[arg(long, default_value_t = 5000)]
+    steps: usize,
+    /// Rapier solver iterations (default: the validated setting).
+    #[arg(long)]
+    solver_iterations: Option<usize>,
+    /// Rapier's semi-implicit Coriolis forces instead of the default
+    /// explicit ones (MuJoCo Euler's), for comparison.
+    #[arg(long)]
+    semi_implicit_coriolis: bool,
+    #[command(flatten)]
+    robot: RobotArgs,
 }
 
 /// `shes train`'s flags.
@@ -268,11 +288,11 @@ enum BenchWhat {
     All,
 }
 
+/// `shes bench --json`'s object.
+type Report = serde_json::Map<String, serde_json::Value>;
+
 /// Adds a bench result's fields to the JSON report.
-fn extend(
-    report: &mut serde_json::Map<String, serde_json::Value>,
-    result: &impl serde::Serialize,
-) -> Result<()> {
+fn extend(report: &mut Report, result: &impl serde::Serialize) -> Result<()> {
     if let serde_json::Value::Object(fields) = serde_json::to_value(result)? {
         report.extend(fields);
     }
@@ -530,66 +550,9 @@ fn build_noise(run: &Run, quiet: bool) -> crate::es::NoiseTable {
 }
 
 pub fn run() -> Result<()> {
-    let cli = Cli::parse();
-    match cli.command {
-        Command::Train(args) => train(args)?,
-        Command::Eval {
-            checkpoint,
-            episodes,
-            seed,
-            json,
-            threads,
-            robot,
-        } => {
-            anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
-            let Trained {
-                config,
-                world,
-                learner,
-                state,
-            } = open_checkpoint(&checkpoint, robot.given()?)?;
-            let report = pool(threads)?.install(|| {
-                learner::evaluate(
-                    learner.as_ref(),
-                    &world,
-                    &state,
-                    episodes,
-                    seed.unwrap_or(config.seed),
-                )
-            });
-            if json {
-                let mut v = serde_json::to_value(&report)?;
-                v["generation"] = state[0].generation.into();
-                v["env_steps"] = state[0].env_steps.into();
-                v["scene"] = config.scene.clone().into();
-                println!("{v}");
-            } else {
-                let what = world.score_meaning();
-                println!(
-                    "{}: generation {}, {:.2} M env steps",
-                    checkpoint.display(),
-                    state[0].generation,
-                    state[0].env_steps as f64 / 1e6
-                );
-                println!(
-                    "  score ({what}) over {episodes} episodes: {:.3} ± {:.3} (std)",
-                    report.score, report.score_std
-                );
-                println!("  per episode: {:?}", report.scores);
-                if let (Some(best), Some(per_episode)) = (report.score_best, &report.scores_best) {
-                    println!(
-                        "  score as the authors report it (best running total): {best:.3}, per episode {per_episode:?}"
-                    );
-                }
-                if let Some(r) = report.goal_reach_rate {
-                    println!("  goal-reach rate: {r:.3}");
-                }
-                if let Some(p) = report.mean_progress {
-                    println!("  mean progress per goal (1 - d_last/d_set): {p:.3}");
-                }
-                println!("  episodes ended early (falls): {}", report.terminated);
-            }
-        }
+    match Cli::parse().command {
+        Command::Train(args) => train(args),
+        Command::Eval(args) => eval(args),
         Command::Plot { run } => {
             anyhow::ensure!(
                 run.join("metrics.jsonl").exists(),
@@ -598,229 +561,343 @@ pub fn run() -> Result<()> {
             );
             crate::train::plot::write(&run)?;
             eprintln!("wrote {}", run.join("learning_curve.svg").display());
+            Ok(())
         }
-        Command::Compare {
-            groups,
-            metric,
-            out,
-        } => {
-            let groups: Vec<Vec<PathBuf>> = groups
-                .iter()
-                .map(|g| {
-                    g.split(',')
-                        .filter(|r| !r.is_empty())
-                        .map(PathBuf::from)
-                        .collect()
-                })
-                .collect();
-            anyhow::ensure!(
-                groups.iter().all(|g| !g.is_empty()),
-                "every group needs a run folder"
+        Command::Compare(args) => compare(args),
+        Command::Trace(args) => trace_controls(args),
+        Command::Render(args) => render_episode(args),
+        Command::Bench(args) => bench_verb(args),
+    }
+}
+
+/// `shes eval`: the evaluation protocol on a checkpoint, as text or JSON.
+fn eval(args: EvalArgs) -> Result<()> {
+    let EvalArgs {
+        checkpoint,
+        episodes,
+        seed,
+        json,
+        threads,
+        robot,
+    } = args;
+    anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
+    let Trained {
+        config,
+        world,
+        learner,
+        state,
+    } = open_checkpoint(&checkpoint, robot.given()?)?;
+    let report = pool(threads)?.install(|| {
+        learner::evaluate(
+            learner.as_ref(),
+            &world,
+            &state,
+            episodes,
+            seed.unwrap_or(config.seed),
+        )
+    });
+    if json {
+        let mut v = serde_json::to_value(&report)?;
+        v["generation"] = state[0].generation.into();
+        v["env_steps"] = state[0].env_steps.into();
+        v["scene"] = config.scene.clone().into();
+        println!("{v}");
+    } else {
+        let what = world.score_meaning();
+        println!(
+            "{}: generation {}, {:.2} M env steps",
+            checkpoint.display(),
+            state[0].generation,
+            state[0].env_steps as f64 / 1e6
+        );
+        println!(
+            "  score ({what}) over {episodes} episodes: {:.3} ± {:.3} (std)",
+            report.score, report.score_std
+        );
+        println!("  per episode: {:?}", report.scores);
+        if let (Some(best), Some(per_episode)) = (report.score_best, &report.scores_best) {
+            println!(
+                "  score as the authors report it (best running total): {best:.3}, per episode {per_episode:?}"
             );
-            crate::train::plot::compare(&groups, &metric, &out)?;
-            eprintln!("wrote {}", out.display());
         }
-        Command::Trace {
-            controls,
-            out,
-            fixed_base,
-            init_qpos,
-            robot,
-        } => {
+        if let Some(r) = report.goal_reach_rate {
+            println!("  goal-reach rate: {r:.3}");
+        }
+        if let Some(p) = report.mean_progress {
+            println!("  mean progress per goal (1 - d_last/d_set): {p:.3}");
+        }
+        println!("  episodes ended early (falls): {}", report.terminated);
+    }
+    Ok(())
+}
+
+/// `shes compare`: one metric of groups of runs in one picture.
+fn compare(args: CompareArgs) -> Result<()> {
+    let CompareArgs {
+        groups,
+        metric,
+        out,
+    } = args;
+    let groups: Vec<Vec<PathBuf>> = groups
+        .iter()
+        .map(|g| {
+            g.split(',')
+                .filter(|r| !r.is_empty())
+                .map(PathBuf::from)
+                .collect()
+        })
+        .collect();
+    anyhow::ensure!(
+        groups.iter().all(|g| !g.is_empty()),
+        "every group needs a run folder"
+    );
+    crate::train::plot::compare(&groups, &metric, &out)?;
+    eprintln!("wrote {}", out.display());
+    Ok(())
+}
+
+/// `shes trace`: open-loop controls in, the MuJoCo-layout state trace out.
+fn trace_controls(args: TraceArgs) -> Result<()> {
+    let TraceArgs {
+        controls,
+        out,
+        fixed_base,
+        init_qpos,
+        robot,
+    } = args;
+    let model = robot.load()?;
+    let rows = read_controls(&controls, &model)?;
+    let qpos0 = match init_qpos {
+        Some(q) => trace::parse_qpos(&q, model.nq())?,
+        None => model.reference_qpos(),
+    };
+    let base = if fixed_base { Base::Fixed } else { Base::Free };
+    let trace_rows = trace::run(&model, &PhysicsConfig::default(), base, &qpos0, &rows)?;
+    trace::write_csv(&out, model.nq(), model.nv(), &trace_rows)?;
+    eprintln!(
+        "wrote {} to {}",
+        render::plural(trace_rows.len(), "row"),
+        out.display()
+    );
+    Ok(())
+}
+
+/// `shes render`: one episode drawn top-down.
+fn render_episode(args: RenderArgs) -> Result<()> {
+    let RenderArgs {
+        scene,
+        checkpoint,
+        seed,
+        controls,
+        training,
+        out,
+        robot,
+    } = args;
+    let mode = if training {
+        Mode::Training
+    } else {
+        Mode::Evaluation
+    };
+    let record = match checkpoint {
+        Some(path) => {
+            let Trained {
+                config,
+                mut world,
+                mut learner,
+                mut state,
+            } = open_checkpoint(&path, robot.given()?)?;
+            if let Some(s) = scene {
+                // Another scene: its networks must fit the checkpoint's.
+                world = config.scenario(Scene::load(&s)?, world.robot);
+                learner = learner::build(&config, &world)?;
+                state = learner::state_from(learner.as_ref(), state).map_err(|m| {
+                    anyhow::anyhow!("{} does not fit --scene {s}: {m}", path.display())
+                })?;
+            }
+            render::record_episode(
+                &world,
+                seed,
+                mode,
+                render::trained(learner.as_ref(), &state),
+            )
+        }
+        None => {
             let model = robot.load()?;
-            let rows = read_controls(&controls, &model)?;
-            let qpos0 = match init_qpos {
-                Some(q) => trace::parse_qpos(&q, model.nq())?,
-                None => model.reference_qpos(),
+            let scene = Scene::load(scene.as_deref().unwrap_or("gather"))?;
+            let rows = match controls {
+                Some(path) => read_controls(&path, &model)?,
+                None => Vec::new(),
             };
-            let base = if fixed_base { Base::Fixed } else { Base::Free };
-            let trace_rows = trace::run(&model, &PhysicsConfig::default(), base, &qpos0, &rows)?;
-            trace::write_csv(&out, model.nq(), model.nv(), &trace_rows)?;
-            eprintln!(
-                "wrote {} to {}",
-                render::plural(trace_rows.len(), "row"),
-                out.display()
-            );
+            render::record_episode(
+                &Scenario::new(scene, model),
+                seed,
+                mode,
+                render::open_loop(&rows),
+            )
         }
-        Command::Render {
-            scene,
-            checkpoint,
-            seed,
-            controls,
-            training,
-            out,
-            robot,
-        } => {
-            let mode = if training {
-                Mode::Training
+    };
+    crate::fsutil::write_atomically(&out, render::svg(&record).as_bytes())
+        .with_context(|| format!("cannot write {}", out.display()))?;
+    eprintln!("{} -> {}", record.title, out.display());
+    Ok(())
+}
+
+/// `shes bench`: the throughput figures asked for, as text or JSON.
+fn bench_verb(args: BenchArgs) -> Result<()> {
+    anyhow::ensure!(args.runs >= 1, "--runs must be at least 1");
+    let wants = |w: BenchWhat| args.what == w || args.what == BenchWhat::All;
+    let mut report = serde_json::Map::new();
+    if wants(BenchWhat::Physics) {
+        bench_physics(&args, &mut report)?;
+    }
+    if wants(BenchWhat::Env) {
+        bench_env(&args, &mut report)?;
+    }
+    if wants(BenchWhat::Noise) {
+        bench_noise(&args, &mut report)?;
+    }
+    if wants(BenchWhat::Mlp) {
+        bench_mlp(&args, &mut report)?;
+    }
+    if wants(BenchWhat::Es) {
+        bench_es(&args, &mut report)?;
+    }
+    if wants(BenchWhat::Rollout) {
+        bench_rollout(&args, &mut report)?;
+    }
+    if args.json {
+        println!("{}", serde_json::Value::Object(report));
+    }
+    Ok(())
+}
+
+/// `shes bench physics`'s figures into `report` (printed unless --json).
+fn bench_physics(args: &BenchArgs, report: &mut Report) -> Result<()> {
+    let (json, runs, steps) = (args.json, args.runs, args.steps);
+    let model = args.robot.load()?;
+    let mut config = PhysicsConfig::default();
+    if let Some(n) = args.solver_iterations {
+        anyhow::ensure!(n >= 1, "--solver-iterations must be at least 1");
+        config.solver_iterations = n;
+    }
+    config.explicit_coriolis = !args.semi_implicit_coriolis;
+    let b = bench::physics(&model, &config, runs, steps.max(1))?;
+    if !json {
+        println!(
+            "physics (bare robot, random controls, 1 thread, {} solver iteration(s), {} Coriolis)",
+            b.solver_iterations,
+            if b.explicit_coriolis {
+                "explicit"
             } else {
-                Mode::Evaluation
-            };
-            let record = match checkpoint {
-                Some(path) => {
-                    let Trained {
-                        config,
-                        mut world,
-                        mut learner,
-                        mut state,
-                    } = open_checkpoint(&path, robot.given()?)?;
-                    if let Some(s) = scene {
-                        // Another scene: its networks must fit the checkpoint's.
-                        world = config.scenario(Scene::load(&s)?, world.robot);
-                        learner = learner::build(&config, &world)?;
-                        state = learner::state_from(learner.as_ref(), state).map_err(|m| {
-                            anyhow::anyhow!("{} does not fit --scene {s}: {m}", path.display())
-                        })?;
-                    }
-                    render::record_episode(
-                        &world,
-                        seed,
-                        mode,
-                        render::trained(learner.as_ref(), &state),
-                    )
-                }
-                None => {
-                    let model = robot.load()?;
-                    let scene = Scene::load(scene.as_deref().unwrap_or("gather"))?;
-                    let rows = match controls {
-                        Some(path) => read_controls(&path, &model)?,
-                        None => Vec::new(),
-                    };
-                    render::record_episode(
-                        &Scenario::new(scene, model),
-                        seed,
-                        mode,
-                        render::open_loop(&rows),
-                    )
-                }
-            };
-            crate::fsutil::write_atomically(&out, render::svg(&record).as_bytes())
-                .with_context(|| format!("cannot write {}", out.display()))?;
-            eprintln!("{} -> {}", record.title, out.display());
-        }
-        Command::Bench {
-            what,
-            json,
-            runs,
-            steps,
-            solver_iterations,
-            semi_implicit_coriolis,
-            robot,
-        } => {
-            anyhow::ensure!(runs >= 1, "--runs must be at least 1");
-            let wants = |w: BenchWhat| what == w || what == BenchWhat::All;
-            let mut report = serde_json::Map::new();
-            if wants(BenchWhat::Physics) {
-                let model = robot.load()?;
-                let mut config = PhysicsConfig::default();
-                if let Some(n) = solver_iterations {
-                    anyhow::ensure!(n >= 1, "--solver-iterations must be at least 1");
-                    config.solver_iterations = n;
-                }
-                config.explicit_coriolis = !semi_implicit_coriolis;
-                let b = bench::physics(&model, &config, runs, steps.max(1))?;
-                if !json {
-                    println!(
-                        "physics (bare robot, random controls, 1 thread, {} solver iteration(s), {} Coriolis)",
-                        b.solver_iterations,
-                        if b.explicit_coriolis {
-                            "explicit"
-                        } else {
-                            "semi-implicit"
-                        }
-                    );
-                    println!(
-                        "  ours    {:>10.0} env steps/s  (median of {} runs of {} steps)",
-                        b.physics_env_steps_per_s,
-                        b.runs_env_steps_per_s.len(),
-                        b.env_steps_per_run
-                    );
-                    match (b.mujoco_env_steps_per_s, b.ratio_to_mujoco) {
-                        (Some(m), Some(r)) => {
-                            println!("  MuJoCo  {m:>10.0} env steps/s  (ours/MuJoCo = {r:.2})")
-                        }
-                        _ => println!("  MuJoCo  not measured (python3 -c 'import mujoco' fails)"),
-                    }
-                }
-                extend(&mut report, &b)?;
+                "semi-implicit"
             }
-            if wants(BenchWhat::Env) {
-                let model = robot.load()?;
-                let b = bench::env(
-                    &model,
-                    &PhysicsConfig::default(),
-                    runs,
-                    steps.clamp(1, 2000),
-                );
-                if !json {
-                    println!("env (random controls, 1 thread, median of {runs} runs)");
-                    println!("  bare robot   {:>8.0} env steps/s", b.bare_env_steps_per_s);
-                    println!(
-                        "  Ant Maze     {:>8.0} env steps/s  (its physics alone {:.0}; scene logic {:.2}% of a step)",
-                        b.maze_env_steps_per_s,
-                        b.maze_physics_env_steps_per_s,
-                        100.0 * b.maze_logic_share
-                    );
-                    println!(
-                        "  Ant Gather   {:>8.0} env steps/s  (its physics alone {:.0}; scene logic {:.2}% of a step)",
-                        b.gather_env_steps_per_s,
-                        b.gather_physics_env_steps_per_s,
-                        100.0 * b.gather_logic_share
-                    );
-                }
-                extend(&mut report, &b)?;
+        );
+        println!(
+            "  ours    {:>10.0} env steps/s  (median of {} runs of {} steps)",
+            b.physics_env_steps_per_s,
+            b.runs_env_steps_per_s.len(),
+            b.env_steps_per_run
+        );
+        match (b.mujoco_env_steps_per_s, b.ratio_to_mujoco) {
+            (Some(m), Some(r)) => {
+                println!("  MuJoCo  {m:>10.0} env steps/s  (ours/MuJoCo = {r:.2})")
             }
-            if wants(BenchWhat::Noise) {
-                let b = bench::noise(crate::es::noise::DEFAULT_SIZE, runs.min(3));
-                if !json {
-                    println!(
-                        "noise table: {} values built in {:.2} s on {} thread(s) (median of {})",
-                        b.noise_table_values,
-                        b.noise_table_build_s,
-                        b.threads,
-                        runs.min(3)
-                    );
-                }
-                extend(&mut report, &b)?;
-            }
-            if wants(BenchWhat::Mlp) {
-                let b = bench::mlp(runs);
-                if !json {
-                    println!(
-                        "mlp forward 30-256-256-8: {:.2} µs (median of {runs} runs of 20,000 calls, 1 thread)",
-                        b.mlp_forward_us
-                    );
-                }
-                extend(&mut report, &b)?;
-            }
-            if wants(BenchWhat::Es) {
-                let b = bench::es_overhead(runs.max(5));
-                if !json {
-                    println!(
-                        "es work items + fold, {} rollouts, {} params: {:.2} ms on {} thread(s) (median)",
-                        b.population, b.params, b.es_generation_overhead_ms, b.threads
-                    );
-                }
-                extend(&mut report, &b)?;
-            }
-            if wants(BenchWhat::Rollout) {
-                let b = bench::rollout(&robot.load()?, runs.min(3))?;
-                if !json {
-                    println!(
-                        "SHES rollouts on Ant Gather ({} policies x {} steps a generation): 1 thread {:.0}, 2 threads {:.0} env steps/s ({:.2}x)",
-                        b.rollout_policies,
-                        b.rollout_episode_steps,
-                        b.rollout_1thread_env_steps_per_s,
-                        b.rollout_2threads_env_steps_per_s,
-                        b.rollout_thread_scaling
-                    );
-                }
-                extend(&mut report, &b)?;
-            }
-            if json {
-                println!("{}", serde_json::Value::Object(report));
-            }
+            _ => println!("  MuJoCo  not measured (python3 -c 'import mujoco' fails)"),
         }
     }
+    extend(report, &b)?;
+    Ok(())
+}
+
+/// `shes bench env`'s figures into `report` (printed unless --json).
+fn bench_env(args: &BenchArgs, report: &mut Report) -> Result<()> {
+    let (json, runs, steps) = (args.json, args.runs, args.steps);
+    let model = args.robot.load()?;
+    let b = bench::env(
+        &model,
+        &PhysicsConfig::default(),
+        runs,
+        steps.clamp(1, 2000),
+    );
+    if !json {
+        println!("env (random controls, 1 thread, median of {runs} runs)");
+        println!("  bare robot   {:>8.0} env steps/s", b.bare_env_steps_per_s);
+        println!(
+            "  Ant Maze     {:>8.0} env steps/s  (its physics alone {:.0}; scene logic {:.2}% of a step)",
+            b.maze_env_steps_per_s,
+            b.maze_physics_env_steps_per_s,
+            100.0 * b.maze_logic_share
+        );
+        println!(
+            "  Ant Gather   {:>8.0} env steps/s  (its physics alone {:.0}; scene logic {:.2}% of a step)",
+            b.gather_env_steps_per_s,
+            b.gather_physics_env_steps_per_s,
+            100.0 * b.gather_logic_share
+        );
+    }
+    extend(report, &b)?;
+    Ok(())
+}
+
+/// `shes bench noise`'s figures into `report` (printed unless --json).
+fn bench_noise(args: &BenchArgs, report: &mut Report) -> Result<()> {
+    let (json, runs) = (args.json, args.runs);
+    let b = bench::noise(crate::es::noise::DEFAULT_SIZE, runs.min(3));
+    if !json {
+        println!(
+            "noise table: {} values built in {:.2} s on {} thread(s) (median of {})",
+            b.noise_table_values,
+            b.noise_table_build_s,
+            b.threads,
+            runs.min(3)
+        );
+    }
+    extend(report, &b)?;
+    Ok(())
+}
+
+/// `shes bench mlp`'s figures into `report` (printed unless --json).
+fn bench_mlp(args: &BenchArgs, report: &mut Report) -> Result<()> {
+    let (json, runs) = (args.json, args.runs);
+    let b = bench::mlp(runs);
+    if !json {
+        println!(
+            "mlp forward 30-256-256-8: {:.2} µs (median of {runs} runs of 20,000 calls, 1 thread)",
+            b.mlp_forward_us
+        );
+    }
+    extend(report, &b)?;
+    Ok(())
+}
+
+/// `shes bench es`'s figures into `report` (printed unless --json).
+fn bench_es(args: &BenchArgs, report: &mut Report) -> Result<()> {
+    let (json, runs) = (args.json, args.runs);
+    let b = bench::es_overhead(runs.max(5));
+    if !json {
+        println!(
+            "es work items + fold, {} rollouts, {} params: {:.2} ms on {} thread(s) (median)",
+            b.population, b.params, b.es_generation_overhead_ms, b.threads
+        );
+    }
+    extend(report, &b)?;
+    Ok(())
+}
+
+/// `shes bench rollout`'s figures into `report` (printed unless --json).
+fn bench_rollout(args: &BenchArgs, report: &mut Report) -> Result<()> {
+    let (json, runs) = (args.json, args.runs);
+    let b = bench::rollout(&args.robot.load()?, runs.min(3))?;
+    if !json {
+        println!(
+            "SHES rollouts on Ant Gather ({} policies x {} steps a generation): 1 thread {:.0}, 2 threads {:.0} env steps/s ({:.2}x)",
+            b.rollout_policies,
+            b.rollout_episode_steps,
+            b.rollout_1thread_env_steps_per_s,
+            b.rollout_2threads_env_steps_per_s,
+            b.rollout_thread_scaling
+        );
+    }
+    extend(report, &b)?;
     Ok(())
 }
