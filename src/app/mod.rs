@@ -3,10 +3,12 @@
 //! - [`cli`]: the command line, one validated configuration per verb;
 //! - [`bench`]: throughput measurements (`shes bench`);
 //! - [`render`]: top-down SVG pictures of episodes;
+//! - [`raster`]: top-down RGB frames of an env (Python's `rgb_array`);
 //! - [`trace`]: open-loop control files in, state traces out (the
 //!   validation path against MuJoCo).
 
 pub mod bench;
 pub mod cli;
+pub mod raster;
 pub mod render;
 pub mod trace;

@@ -253,6 +253,7 @@ pub struct ObsSinks<'a> {
 }
 
 /// The goal the controller set, as the episode follows it.
+#[derive(Clone, Copy, Debug)]
 struct Goal {
     target: [f64; 2],
     d_c: f64,
@@ -271,6 +272,14 @@ pub struct HierarchyAgent<'a> {
     sinks: Option<ObsSinks<'a>>,
     /// Each goal set: (torso when set, absolute target), when recording.
     goals: Option<&'a mut Vec<([f64; 2], [f64; 2])>>,
+    episode: HierarchyEpisode,
+}
+
+/// Where an episode of the hierarchy stands: the goal, the steps, the
+/// primitive's return and the diagnostics so far. An agent acting one step
+/// at a time (Python's `act`) keeps it between steps.
+#[derive(Clone, Debug, Default)]
+pub struct HierarchyEpisode {
     goal: Option<Goal>,
     steps: u64,
     primitive_return: f64,
@@ -291,28 +300,43 @@ impl<'a> HierarchyAgent<'a> {
             scratch,
             sinks,
             goals,
-            goal: None,
-            steps: 0,
-            primitive_return: 0.0,
-            tally: Tally::default(),
+            episode: HierarchyEpisode::default(),
         }
+    }
+
+    /// An agent without recording that goes on from `episode`.
+    pub fn resume(
+        h: &'a Hierarchy,
+        policies: &'a Policies<'a>,
+        scratch: &'a mut Scratch,
+        episode: HierarchyEpisode,
+    ) -> Self {
+        HierarchyAgent {
+            episode,
+            ..HierarchyAgent::new(h, policies, scratch, None, None)
+        }
+    }
+
+    /// Where the episode stands, to [`HierarchyAgent::resume`] it.
+    pub fn pause(self) -> HierarchyEpisode {
+        self.episode
     }
 
     /// The episode's outcome, once `end` says how it ended.
     pub fn finish(mut self, end: EpisodeEnd) -> EpisodeOutcome {
         self.close_goal();
-        self.tally.terminated = u64::from(end.terminated);
+        self.episode.tally.terminated = u64::from(end.terminated);
         EpisodeOutcome {
             end,
-            primitive_return: self.primitive_return,
-            tally: self.tally,
+            primitive_return: self.episode.primitive_return,
+            tally: self.episode.tally,
         }
     }
 
     /// Counts the progress of the goal being left.
     fn close_goal(&mut self) {
-        if let Some(g) = &self.goal {
-            self.tally.goal_progress_sum += progress(g.d, g.d_c);
+        if let Some(g) = &self.episode.goal {
+            self.episode.tally.goal_progress_sum += progress(g.d, g.d_c);
         }
     }
 
@@ -333,7 +357,7 @@ impl<'a> HierarchyAgent<'a> {
             ControllerKind::Direct => h.distance as f32,
             ControllerKind::Onehot => 1.0,
         };
-        let tally = &mut self.tally;
+        let tally = &mut self.episode.tally;
         tally.controller_outputs += s.ctrl_out.len() as u64;
         tally.controller_saturated +=
             s.ctrl_out.iter().filter(|o| o.abs() > 0.99 * scale).count() as u64;
@@ -356,13 +380,13 @@ impl<'a> HierarchyAgent<'a> {
 
 impl Agent for HierarchyAgent<'_> {
     fn act(&mut self, obs: &[f32], torso: [f64; 2], yaw: f64, action: &mut [f32]) {
-        if self.steps.is_multiple_of(self.h.interval) {
+        if self.episode.steps.is_multiple_of(self.h.interval) {
             self.close_goal();
-            self.goal = Some(self.set_goal(obs, torso, yaw));
+            self.episode.goal = Some(self.set_goal(obs, torso, yaw));
         }
-        self.steps += 1;
+        self.episode.steps += 1;
         let (h, s) = (self.h, &mut *self.scratch);
-        let g = self.goal.as_ref().expect("set at step 0");
+        let g = self.episode.goal.as_ref().expect("set at step 0");
         let (goal_inputs, robot) = s.prim_raw.split_at_mut(GOAL_INPUTS);
         h.encode(torso, yaw, g.target, g.d_c, goal_inputs);
         robot.copy_from_slice(&obs[h.primitive_obs.clone()]);
@@ -381,12 +405,12 @@ impl Agent for HierarchyAgent<'_> {
     }
 
     fn moved(&mut self, torso: [f64; 2]) {
-        let g = self.goal.as_mut().expect("set at step 0");
+        let g = self.episode.goal.as_mut().expect("set at step 0");
         g.d = distance_2d(torso, g.target);
-        self.primitive_return += walk_reward(g.d, g.d_c);
+        self.episode.primitive_return += walk_reward(g.d, g.d_c);
         if g.d < REACH_RADIUS && !g.reached {
             g.reached = true;
-            self.tally.goals_reached += 1;
+            self.episode.tally.goals_reached += 1;
         }
     }
 }

@@ -9,14 +9,16 @@ use serde::Serialize;
 
 use super::config::{Method as MethodName, TrainConfig};
 use super::flat::{self, FlatTask};
-use crate::env::episode::EpisodeEnd;
+use crate::env::episode::{Agent, EpisodeEnd};
 use crate::env::{Env, Mode, Scenario};
 use crate::es::method::{Metrics, evaluation_seed};
 use crate::es::strategy::ConfigError;
 use crate::es::{EsState, FlatEs, Method, Tally};
 use crate::hrl::shes::Shes;
-use crate::hrl::{Hierarchy, Policies, PrimitiveObs, Scratch, run_episode};
-use crate::policy::Mlp;
+use crate::hrl::{
+    Hierarchy, HierarchyAgent, HierarchyEpisode, Policies, PrimitiveObs, Scratch, run_episode,
+};
+use crate::policy::{Mlp, ObsNorm};
 use crate::sim::scene::Scene;
 
 /// Makes a training env of the run's scene.
@@ -46,6 +48,66 @@ pub trait Learner: Method + Send {
     /// Which of its networks a walker (a Flagrun policy or another run's
     /// primitive) can seed: the primitive, `None` without one.
     fn primitive(&self) -> Option<usize>;
+
+    /// The trained policies of `state` as an [`Actor`] that owns them.
+    fn actor(&self, state: &[EsState]) -> Box<dyn Actor>;
+}
+
+/// Trained policies that own what they need and act one step at a time,
+/// for callers outside the episode loop (Python's `act`). Given the same
+/// observations and torso poses, its actions are those of
+/// [`Learner::play`] (no action noise).
+pub trait Actor: Send {
+    /// Forgets the episode: the next `act` is an episode's first step.
+    fn reset(&mut self);
+    /// The action for `obs`, with the torso at `torso` (x, y) facing
+    /// `yaw` (what the env's info reports).
+    fn act(&mut self, obs: &[f32], torso: [f64; 2], yaw: f64, action: &mut [f32]);
+}
+
+/// The hierarchy, owned, with its episode's goal state.
+struct HierarchyActor {
+    hierarchy: Hierarchy,
+    params: [Vec<f32>; 2],
+    norms: [ObsNorm; 2],
+    scratch: Scratch,
+    episode: HierarchyEpisode,
+}
+
+impl Actor for HierarchyActor {
+    fn reset(&mut self) {
+        self.episode = HierarchyEpisode::default();
+    }
+
+    fn act(&mut self, obs: &[f32], torso: [f64; 2], yaw: f64, action: &mut [f32]) {
+        let policies = Policies {
+            controller: &self.params[0],
+            primitive: &self.params[1],
+            controller_norm: &self.norms[0],
+            primitive_norm: &self.norms[1],
+        };
+        let episode = std::mem::take(&mut self.episode);
+        let mut agent =
+            HierarchyAgent::resume(&self.hierarchy, &policies, &mut self.scratch, episode);
+        agent.act(obs, torso, yaw, action);
+        self.episode = agent.pause();
+    }
+}
+
+/// The flat policy, owned.
+struct FlatActor {
+    policy: Mlp,
+    params: Vec<f32>,
+    norm: ObsNorm,
+}
+
+impl Actor for FlatActor {
+    fn reset(&mut self) {}
+
+    fn act(&mut self, obs: &[f32], torso: [f64; 2], yaw: f64, action: &mut [f32]) {
+        flat::FlatAgent::new(&self.policy, &self.params, &self.norm, None)
+            .act(obs, torso, yaw, action);
+    }
 }
 
 impl Learner for Shes<EnvFactory> {
@@ -85,6 +147,16 @@ impl Learner for Shes<EnvFactory> {
     fn primitive(&self) -> Option<usize> {
         Some(1)
     }
+
+    fn actor(&self, state: &[EsState]) -> Box<dyn Actor> {
+        Box::new(HierarchyActor {
+            hierarchy: self.hierarchy.clone(),
+            params: [state[0].theta.clone(), state[1].theta.clone()],
+            norms: [state[0].obs.normaliser(), state[1].obs.normaliser()],
+            scratch: Scratch::new(&self.hierarchy),
+            episode: HierarchyEpisode::default(),
+        })
+    }
 }
 
 impl Learner for FlatEs<FlatTask> {
@@ -103,6 +175,14 @@ impl Learner for FlatEs<FlatTask> {
 
     fn primitive(&self) -> Option<usize> {
         None
+    }
+
+    fn actor(&self, state: &[EsState]) -> Box<dyn Actor> {
+        Box::new(FlatActor {
+            policy: self.task.policy.clone(),
+            params: state[0].theta.clone(),
+            norm: state[0].obs.normaliser(),
+        })
     }
 }
 
