@@ -317,16 +317,16 @@ fn read_controls(path: &Path, model: &RobotModel) -> Result<Vec<Vec<f64>>> {
 }
 
 /// A trained policy with what it needs to act.
-struct Trained {
-    config: TrainConfig,
-    world: Scenario,
-    learner: Box<dyn Learner>,
-    state: Vec<EsState>,
+pub struct Trained {
+    pub config: TrainConfig,
+    pub world: Scenario,
+    pub learner: Box<dyn Learner>,
+    pub state: Vec<EsState>,
 }
 
 /// A checkpoint with what it needs: its config (from the checkpoint), its
 /// scene (the run folder's scene.toml beside `checkpoints/`, else the config's).
-fn open_checkpoint(path: &Path, robot: Option<RobotFiles>) -> Result<Trained> {
+pub fn open_checkpoint(path: &Path, robot: Option<RobotFiles>) -> Result<Trained> {
     let (config_text, states) = checkpoint::load(path)?;
     let config = TrainConfig::from_file(&config_text, &format!("{} (its config)", path.display()))?;
     config.validate()?;
@@ -358,23 +358,10 @@ fn open_checkpoint(path: &Path, robot: Option<RobotFiles>) -> Result<Trained> {
 }
 
 fn train(args: TrainArgs) -> Result<()> {
-    // Checked before a run folder is made.
-    let pool = pool(args.threads)?;
     let cancel = Arc::new(AtomicBool::new(false));
     let terminated = Arc::new(AtomicBool::new(false));
     stop_on_signals(&cancel, &terminated)?;
-    let (generations, quiet) = (args.generations, args.quiet);
-    let outcome = if args.mpi {
-        train_over_mpi(args, pool, &cancel)?
-    } else {
-        let mut run = open_or_create(args, &cancel)?;
-        announce(&run, pool.current_num_threads(), None, quiet);
-        pool.install(|| {
-            let noise = build_noise(&run, quiet);
-            run.train_until(generations, &noise, &crate::es::Threads::default(), quiet)
-        })?
-    };
-    match outcome {
+    match train_session(args, &cancel)?.0 {
         Outcome::Finished => Ok(()),
         Outcome::Interrupted => Err(Interrupted {
             exit_code: if terminated.load(Ordering::SeqCst) {
@@ -387,6 +374,37 @@ fn train(args: TrainArgs) -> Result<()> {
     }
 }
 
+/// Trains as `shes train ARGS` does (`args`: what follows `train`), until
+/// done or until `cancel` is raised (no signal handlers of its own: the
+/// caller's, Python's say, raise it); how it ended and the run folder.
+pub fn train_with(args: &[String], cancel: &Arc<AtomicBool>) -> Result<(Outcome, PathBuf)> {
+    #[derive(Parser)]
+    struct Train {
+        #[command(flatten)]
+        args: TrainArgs,
+    }
+    let parsed =
+        Train::try_parse_from(std::iter::once("train".to_string()).chain(args.iter().cloned()))?;
+    train_session(parsed.args, cancel)
+}
+
+/// One training session of `args`, stopped by `cancel`.
+fn train_session(args: TrainArgs, cancel: &Arc<AtomicBool>) -> Result<(Outcome, PathBuf)> {
+    // Checked before a run folder is made.
+    let pool = pool(args.threads)?;
+    let (generations, quiet) = (args.generations, args.quiet);
+    if args.mpi {
+        return train_over_mpi(args, pool, cancel);
+    }
+    let mut run = open_or_create(args, cancel)?;
+    announce(&run, pool.current_num_threads(), None, quiet);
+    let outcome = pool.install(|| {
+        let noise = build_noise(&run, quiet);
+        run.train_until(generations, &noise, &crate::es::Threads::default(), quiet)
+    })?;
+    Ok((outcome, run.dir))
+}
+
 /// Every rank: rank 0 opens or creates the run and shares it; each rank
 /// trains its share of every generation on `pool`'s thread count.
 #[cfg(feature = "mpi")]
@@ -394,7 +412,7 @@ fn train_over_mpi(
     args: TrainArgs,
     pool: rayon::ThreadPool,
     cancel: &Arc<AtomicBool>,
-) -> Result<Outcome> {
+) -> Result<(Outcome, PathBuf)> {
     let mpi = crate::cluster::mpi::Mpi::init()?;
     let (generations, quiet) = (args.generations, args.quiet);
     let made = (mpi.rank() == 0).then(|| open_or_create(args, cancel));
@@ -423,11 +441,15 @@ fn train_over_mpi(
             per(t.wait_s) * 1e3
         );
     }
-    Ok(outcome)
+    Ok((outcome, run.dir))
 }
 
 #[cfg(not(feature = "mpi"))]
-fn train_over_mpi(_: TrainArgs, _: rayon::ThreadPool, _: &Arc<AtomicBool>) -> Result<Outcome> {
+fn train_over_mpi(
+    _: TrainArgs,
+    _: rayon::ThreadPool,
+    _: &Arc<AtomicBool>,
+) -> Result<(Outcome, PathBuf)> {
     bail!(
         "--mpi: this shes was built without MPI; build it with `cargo build --release --features mpi` \
          (needs an MPI library and libclang, see README)"
@@ -570,6 +592,45 @@ pub fn run() -> Result<()> {
     }
 }
 
+/// The evaluation protocol on `trained`: `episodes` episodes from `seed`
+/// (default: the run's) on `threads` threads (default: all cores).
+pub fn evaluate_checkpoint(
+    trained: &Trained,
+    episodes: usize,
+    seed: Option<u64>,
+    threads: Option<usize>,
+) -> Result<crate::train::EvalReport> {
+    anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
+    let Trained {
+        config,
+        world,
+        learner,
+        state,
+    } = trained;
+    Ok(pool(threads)?.install(|| {
+        learner::evaluate(
+            learner.as_ref(),
+            world,
+            state,
+            episodes,
+            seed.unwrap_or(config.seed),
+        )
+    }))
+}
+
+/// `shes eval --json`'s object: the report, the generation, env steps and
+/// scene.
+pub fn eval_json(
+    trained: &Trained,
+    report: &crate::train::EvalReport,
+) -> Result<serde_json::Value> {
+    let mut v = serde_json::to_value(report)?;
+    v["generation"] = trained.state[0].generation.into();
+    v["env_steps"] = trained.state[0].env_steps.into();
+    v["scene"] = trained.config.scene.clone().into();
+    Ok(v)
+}
+
 /// `shes eval`: the evaluation protocol on a checkpoint, as text or JSON.
 fn eval(args: EvalArgs) -> Result<()> {
     let EvalArgs {
@@ -580,28 +641,11 @@ fn eval(args: EvalArgs) -> Result<()> {
         threads,
         robot,
     } = args;
-    anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
-    let Trained {
-        config,
-        world,
-        learner,
-        state,
-    } = open_checkpoint(&checkpoint, robot.given()?)?;
-    let report = pool(threads)?.install(|| {
-        learner::evaluate(
-            learner.as_ref(),
-            &world,
-            &state,
-            episodes,
-            seed.unwrap_or(config.seed),
-        )
-    });
+    let trained = open_checkpoint(&checkpoint, robot.given()?)?;
+    let report = evaluate_checkpoint(&trained, episodes, seed, threads)?;
+    let Trained { world, state, .. } = &trained;
     if json {
-        let mut v = serde_json::to_value(&report)?;
-        v["generation"] = state[0].generation.into();
-        v["env_steps"] = state[0].env_steps.into();
-        v["scene"] = config.scene.clone().into();
-        println!("{v}");
+        println!("{}", eval_json(&trained, &report)?);
     } else {
         let what = world.score_meaning();
         println!(

@@ -209,6 +209,9 @@ mod tests {
         let n = torso.len() as f64;
         let col = torso.iter().map(|p| p.0 as f64).sum::<f64>() / n;
         let row = torso.iter().map(|p| p.1 as f64).sum::<f64>() / n;
-        assert!((col - 80.0).abs() < 3.0 && (row - 60.0).abs() < 3.0, "{col}, {row}");
+        assert!(
+            (col - 80.0).abs() < 3.0 && (row - 60.0).abs() < 3.0,
+            "{col}, {row}"
+        );
     }
 }

@@ -1,0 +1,68 @@
+"""The Rust trainer and evaluation protocol, from Python."""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+
+from . import _core
+
+
+def _toml(value) -> str:
+    """A TOML value for ``--set key=value``."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    raise TypeError(f"{value!r}: a config value is a bool, number, string or list")
+
+
+def train(
+    config=None,
+    out=None,
+    *,
+    generations: int | None = None,
+    threads: int | None = None,
+    resume=None,
+    quiet: bool = True,
+) -> pathlib.Path:
+    """Trains as ``shes train`` does, with the GIL released, and returns the run folder.
+
+    ``config``: a TOML file's path (as ``--config``) or a dict of config keys
+    (each as ``--set key=value``: ``scene``, ``method``, ``policies``, ...);
+    ``out``: the run folder; ``resume``: a run folder to continue (then
+    only ``generations``, ``threads`` and ``quiet`` may be given). Ctrl-C
+    stops after the last completed generation is checkpointed and raises
+    ``KeyboardInterrupt``.
+    """
+    args: list[str] = []
+    if resume is not None:
+        if config is not None or out is not None:
+            raise ValueError("resume continues a run with its saved config: no config or out")
+        args += ["--resume", os.fspath(resume)]
+    elif isinstance(config, (str, os.PathLike)):
+        args += ["--config", os.fspath(config)]
+    elif isinstance(config, dict):
+        for key, value in config.items():
+            args += ["--set", f"{key}={_toml(value)}"]
+    elif config is not None:
+        raise TypeError("config is a path or a dict")
+    if out is not None:
+        args += ["--out", os.fspath(out)]
+    if generations is not None:
+        args += ["--generations", str(int(generations))]
+    if threads is not None:
+        args += ["--threads", str(int(threads))]
+    if quiet:
+        args.append("--quiet")
+    return pathlib.Path(_core.train(args))
+
+
+def eval(checkpoint, episodes: int = 10, seed: int | None = None, threads: int | None = None) -> dict:
+    """The evaluation protocol on a checkpoint: what ``shes eval --json`` prints, as a dict."""
+    return json.loads(_core.eval(os.fspath(checkpoint), episodes, seed, threads))
