@@ -381,3 +381,60 @@ fn flagrun_moves_the_flag_and_counts_progress() {
     env.reset(1);
     assert_eq!(a, env.targets());
 }
+
+/// The Rust side of the Python package's test that its envs give the Rust
+/// numbers: rollouts of every built-in scene under fixed actions, kept in
+/// tests/data/env_reference.json (the Python tests replay them and compare
+/// every bit). This test fails when the envs move; `SHES_REGENERATE=1 cargo
+/// test --release --test env python_reference` rewrites the file.
+#[test]
+fn python_reference_rollouts_are_current() {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/env_reference.json");
+    let mut scenes = serde_json::Map::new();
+    for name in ["maze", "gather", "flagrun", "ant"] {
+        let mut env = Scenario::new(Scene::load(name).unwrap(), ant()).env(Mode::Training);
+        let seed = 7u64;
+        let mut observations = vec![env.reset(seed).to_vec()];
+        let (mut rewards, mut ends, mut torso) = (Vec::new(), Vec::new(), Vec::new());
+        for t in 0..120 {
+            let action: Vec<f64> = (0..env.action_size())
+                .map(|j| 30.0 * (0.37 * t as f64 + 1.3 * j as f64).sin())
+                .collect();
+            let step = env.step(&action);
+            rewards.push(step.reward);
+            ends.push([step.terminated, step.truncated]);
+            torso.push([step.info.torso[0], step.info.torso[1], step.info.yaw]);
+            let done = step.terminated || step.truncated;
+            if t % 20 == 19 || done {
+                observations.push(step.obs.to_vec());
+            }
+            if done {
+                break;
+            }
+        }
+        scenes.insert(
+            name.into(),
+            serde_json::json!({
+                "seed": seed,
+                "action": "30 sin(0.37 t + 1.3 j) for step t, actuator j",
+                "observations": "at reset, then after steps 20, 40, ... and the last",
+                "obs": observations,
+                "rewards": rewards,
+                "ends": ends,
+                "torso_xy_yaw": torso,
+            }),
+        );
+    }
+    let text = serde_json::to_string(&serde_json::Value::Object(scenes)).unwrap() + "\n";
+    if std::env::var_os("SHES_REGENERATE").is_some() {
+        std::fs::write(&path, &text).unwrap();
+    }
+    let committed = std::fs::read_to_string(&path).unwrap_or_default();
+    assert!(
+        committed == text,
+        "{} is not what the envs give now: if the change is meant, regenerate it \
+         (SHES_REGENERATE=1 cargo test --release --test env python_reference) and say why",
+        path.display()
+    );
+}

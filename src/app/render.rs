@@ -65,6 +65,10 @@ pub fn record_episode(
             let (apples, bombs) = (plural(eaten(true), "apple"), plural(eaten(false), "bomb"));
             format!("Ant Gather, seed {seed}: {steps}, {apples}, {bombs}")
         }
+        Scene::Open(_) => {
+            let x = record.path.last().map_or(0.0, |p| p[0]);
+            format!("Ant on an open floor, seed {seed}: {steps}, {x:.2} m along +x")
+        }
         Scene::Flagrun(_) => {
             record.target_radius = Some(crate::env::goal::REACH_RADIUS);
             let flags = plural(record.targets.len(), "flag");

@@ -5,6 +5,7 @@
 //! - [`gather::AntGather`]: eat apples, avoid bombs.
 //! - [`flagrun::AntFlagrun`]: walk to a flag that keeps moving (the
 //!   primitives' pre-training task).
+//! - [`walk::AntWalk`]: the bare Ant walking forward on an open floor.
 //! - [`TimeLimit`]: the episode limit (truncation, not termination), a
 //!   wrapper as lifecycle concerns are; [`Scenario::env`] builds a scene's
 //!   env with its limit.
@@ -21,6 +22,7 @@ pub mod flagrun;
 pub mod gather;
 pub mod goal;
 pub mod maze;
+pub mod walk;
 
 use std::ops::Range;
 
@@ -184,6 +186,10 @@ impl Scenario {
                 flagrun::AntFlagrun::new(f.clone(), robot, physics),
                 f.episode_steps,
             )),
+            Scene::Open(o) => Box::new(TimeLimit::new(
+                walk::AntWalk::new(o.clone(), robot, physics),
+                o.episode_steps,
+            )),
         }
     }
 
@@ -194,6 +200,7 @@ impl Scenario {
             Scene::Gather(_) => f64::from(last.apples) - f64::from(last.bombs),
             Scene::Maze(_) => f64::from(u8::from(last.success)),
             Scene::Flagrun(_) => f64::from(last.goals_reached) / f64::from(last.goals_set.max(1)),
+            Scene::Open(_) => last.distance,
         }
     }
 
@@ -203,6 +210,7 @@ impl Scenario {
             Scene::Gather(_) => "apples - bombs",
             Scene::Maze(_) => "success rate at the evaluation target",
             Scene::Flagrun(_) => "share of flags reached",
+            Scene::Open(_) => "distance walked along +x (m)",
         }
     }
 
@@ -212,7 +220,7 @@ impl Scenario {
     pub fn score_best(&self, last: &Info) -> Option<f64> {
         match self.scene {
             Scene::Gather(_) => Some(last.best_total as f64),
-            Scene::Maze(_) | Scene::Flagrun(_) => None,
+            Scene::Maze(_) | Scene::Flagrun(_) | Scene::Open(_) => None,
         }
     }
 }

@@ -1,10 +1,11 @@
-//! Scenes as data: the Ant Maze, Ant Gather and Ant Flagrun layouts, read
-//! from TOML.
+//! Scenes as data: the Ant Maze, Ant Gather and Ant Flagrun layouts and the
+//! open floor of the bare Ant, read from TOML.
 //!
 //! Wherever the command line takes `--scene`, it takes a built-in name
-//! (`maze`, `gather`, `flagrun`: `scenes/ant_maze.toml`,
-//! `scenes/ant_gather.toml`, `scenes/ant_flagrun.toml`, embedded in the
-//! binary) or the path of a scene file. The files document
+//! (`maze`, `gather`, `flagrun`, `ant`: `scenes/ant_maze.toml`,
+//! `scenes/ant_gather.toml`, `scenes/ant_flagrun.toml`,
+//! `scenes/ant_open.toml`, embedded in the binary) or the path of a scene
+//! file. The files document
 //! every field; [`Scene::load`] validates them and names the file and field
 //! of anything wrong. A scene is pure data; `env` turns it into an episode.
 
@@ -17,6 +18,7 @@ use crate::sim::physics::StaticBox;
 pub const MAZE_TOML: &str = include_str!("../../scenes/ant_maze.toml");
 pub const GATHER_TOML: &str = include_str!("../../scenes/ant_gather.toml");
 pub const FLAGRUN_TOML: &str = include_str!("../../scenes/ant_flagrun.toml");
+pub const OPEN_TOML: &str = include_str!("../../scenes/ant_open.toml");
 
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
@@ -38,6 +40,7 @@ pub enum Scene {
     Maze(MazeScene),
     Gather(GatherScene),
     Flagrun(FlagrunScene),
+    Open(OpenScene),
 }
 
 #[derive(Clone, Debug, PartialEq, Deserialize)]
@@ -154,6 +157,27 @@ pub struct FlagrunScene {
     pub start: Start,
 }
 
+/// The bare robot on an open floor (file layout of `scenes/ant_open.toml`).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OpenScene {
+    /// "open".
+    pub kind: String,
+    pub episode_steps: u64,
+    pub reward: WalkReward,
+    pub termination: Termination,
+    pub start: Start,
+}
+
+/// The open floor's reward weights.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WalkReward {
+    pub forward_weight: f64,
+    pub healthy_reward: f64,
+    pub ctrl_cost_weight: f64,
+}
+
 /// The gather scene (file layout of `scenes/ant_gather.toml`).
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -179,12 +203,13 @@ struct Kind {
 impl Scene {
     /// The text of the scene file `--scene name_or_path` names, and the
     /// file's name for errors: a built-in scene (`maze`, `gather`,
-    /// `flagrun`) or a path.
+    /// `flagrun`, `ant`) or a path.
     pub fn text(name_or_path: &str) -> Result<(String, String), SceneError> {
         let builtin = match name_or_path {
             "maze" => Some((MAZE_TOML, "scenes/ant_maze.toml")),
             "gather" => Some((GATHER_TOML, "scenes/ant_gather.toml")),
             "flagrun" => Some((FLAGRUN_TOML, "scenes/ant_flagrun.toml")),
+            "ant" | "open" => Some((OPEN_TOML, "scenes/ant_open.toml")),
             _ => None,
         };
         if let Some((text, file)) = builtin {
@@ -198,7 +223,8 @@ impl Scene {
         Ok((text, name_or_path.to_string()))
     }
 
-    /// A built-in name (`maze`, `gather`, `flagrun`) or a path to a scene file.
+    /// A built-in name (`maze`, `gather`, `flagrun`, `ant`) or a path to a
+    /// scene file.
     pub fn load(name_or_path: &str) -> Result<Scene, SceneError> {
         let (text, file) = Self::text(name_or_path)?;
         Self::parse(&text, &file)
@@ -215,11 +241,14 @@ impl Scene {
             "maze" => Scene::Maze(toml::from_str(text).map_err(parse_error)?),
             "gather" => Scene::Gather(toml::from_str(text).map_err(parse_error)?),
             "flagrun" => Scene::Flagrun(toml::from_str(text).map_err(parse_error)?),
+            "open" => Scene::Open(toml::from_str(text).map_err(parse_error)?),
             other => {
                 return Err(SceneError::Invalid {
                     file: file.to_string(),
                     field: "kind".into(),
-                    message: format!("unknown scene kind '{other}' (maze, gather or flagrun)"),
+                    message: format!(
+                        "unknown scene kind '{other}' (maze, gather, flagrun or open)"
+                    ),
                 });
             }
         };
@@ -232,6 +261,7 @@ impl Scene {
             Scene::Maze(m) => m.episode_steps,
             Scene::Gather(g) => g.episode_steps,
             Scene::Flagrun(f) => f.episode_steps,
+            Scene::Open(o) => o.episode_steps,
         }
     }
 
@@ -241,6 +271,7 @@ impl Scene {
             Scene::Maze(m) => m.episode_steps = steps,
             Scene::Gather(g) => g.episode_steps = steps,
             Scene::Flagrun(f) => f.episode_steps = steps,
+            Scene::Open(o) => o.episode_steps = steps,
         }
         self
     }
@@ -250,6 +281,7 @@ impl Scene {
             Scene::Maze(m) => &m.start,
             Scene::Gather(g) => &g.start,
             Scene::Flagrun(f) => &f.start,
+            Scene::Open(o) => &o.start,
         }
     }
 
@@ -259,6 +291,7 @@ impl Scene {
             Scene::Maze(m) => m.walls(),
             Scene::Gather(g) => g.arena.walls(),
             Scene::Flagrun(f) => f.arena.walls(),
+            Scene::Open(_) => Vec::new(),
         }
     }
 
@@ -398,6 +431,23 @@ impl Scene {
                 }
                 if r.interval == 0 {
                     return bad("flags.interval", "must be at least 1".into());
+                }
+            }
+            Scene::Open(o) => {
+                let t = &o.termination;
+                if !(t.min_z.is_finite() && t.max_z.is_finite() && t.min_z < t.max_z) {
+                    return bad("termination", "need finite min_z < max_z".into());
+                }
+                let w = &o.reward;
+                for (field, v) in [
+                    ("reward.forward_weight", w.forward_weight),
+                    ("reward.healthy_reward", w.healthy_reward),
+                    ("reward.ctrl_cost_weight", w.ctrl_cost_weight),
+                    ("termination.dying_penalty", t.dying_penalty),
+                ] {
+                    if !v.is_finite() {
+                        return bad(field, "must be finite".into());
+                    }
                 }
             }
         }

@@ -201,7 +201,7 @@ pub fn build(config: &TrainConfig, scenario: &Scenario) -> Result<Box<dyn Learne
             let directions = match (&scenario.scene, config.onehot_directions) {
                 (_, n) if n > 0 => n,
                 (Scene::Gather(g), _) => g.sensors.bins,
-                (Scene::Maze(_) | Scene::Flagrun(_), _) => 8,
+                (Scene::Maze(_) | Scene::Flagrun(_) | Scene::Open(_), _) => 8,
             };
             let primitive_obs = match config.primitive_obs {
                 PrimitiveObs::Robot => probe.robot_obs(),

@@ -1,0 +1,194 @@
+"""The Python package against the Rust side: Gymnasium's checker, the
+Rust envs' own numbers (tests/data/env_reference.json, written by the Rust
+test `python_reference_rollouts_are_current`), `shes eval`'s scores for
+committed checkpoints, the vectorised env, the trainer."""
+
+import json
+import math
+import os
+import pathlib
+import signal
+import threading
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import shes
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+IDS = ["shes/AntMaze-v0", "shes/AntGather-v0", "shes/AntFlagrun-v0", "shes/Ant-v0"]
+SCENE_OF = {"shes/AntMaze-v0": "maze", "shes/AntGather-v0": "gather", "shes/AntFlagrun-v0": "flagrun", "shes/Ant-v0": "ant"}
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_make_check_and_1000_random_steps(env_id):
+    env = gymnasium.make(env_id, render_mode="rgb_array", width=96, height=64)
+    check_env(env.unwrapped)
+    obs, info = env.reset(seed=3)
+    assert obs.dtype == np.float32 and env.observation_space.contains(obs)
+    assert {"torso", "yaw", "t", "failed"} <= set(info)
+    episodes = 0
+    for _ in range(1000):
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        assert np.isfinite(obs).all() and math.isfinite(reward)
+        if terminated or truncated:
+            episodes += 1
+            obs, info = env.reset()
+    frame = env.render()
+    assert frame.shape == (64, 96, 3) and frame.dtype == np.uint8
+    assert frame.std() > 0, "a frame shows something"
+    env.close()
+
+
+def test_action_space_is_the_actuators_range():
+    env = gymnasium.make("shes/AntGather-v0")
+    assert env.action_space.shape == (8,)
+    assert np.all(env.action_space.low == -30) and np.all(env.action_space.high == 30)
+
+
+@pytest.mark.parametrize("scene", ["maze", "gather", "flagrun", "ant"])
+def test_the_rust_envs_numbers_bit_for_bit(scene):
+    ref = json.loads((ROOT / "tests/data/env_reference.json").read_text())[scene]
+    env = gymnasium.make([k for k, v in SCENE_OF.items() if v == scene][0]).unwrapped
+    obs, _ = env.reset(seed=ref["seed"])
+    seen = [obs]
+    for t, (reward, end) in enumerate(zip(ref["rewards"], ref["ends"])):
+        j = np.arange(env.action_space.shape[0])
+        action = 30.0 * np.sin(0.37 * t + 1.3 * j)
+        obs, r, terminated, truncated, info = env.step(action)
+        assert r == reward, f"step {t}: reward {r} != {reward}"
+        assert [terminated, truncated] == end
+        x, y, yaw = ref["torso_xy_yaw"][t]
+        assert (info["torso"][0], info["torso"][1], info["yaw"]) == (x, y, yaw)
+        if t % 20 == 19 or terminated or truncated:
+            seen.append(obs)
+    assert len(seen) == len(ref["obs"])
+    for got, want in zip(seen, ref["obs"]):
+        np.testing.assert_array_equal(got, np.asarray(want, dtype=np.float32))
+
+
+def _eval_in_python(ckpt, scene, episodes, seed):
+    """The evaluation protocol replayed step by step in Python."""
+    agent = shes.load_policy(ckpt)
+    env = shes.ShesEnv(scene=scene, evaluation=True)
+    scores, progress, goals = [], 0.0, 0
+    for e in range(episodes):
+        obs, info = env.reset(seed=shes._core.evaluation_seed(seed, e))
+        agent.reset()
+        while True:
+            obs, _, terminated, truncated, info = env.step(agent.act(obs, info))
+            if terminated or truncated:
+                break
+        if scene == "gather":
+            scores.append(float(info["apples"] - info["bombs"]))
+        else:
+            scores.append(info["goals_reached"] / max(info["goals_set"], 1))
+            progress += info["goal_progress"]
+            goals += info["goals_set"]
+    return scores, (progress / goals if goals else None)
+
+
+@pytest.mark.parametrize(
+    "run, scene",
+    [("flagrun-es-1ep", "flagrun"), ("gather-shes-glorot", "gather")],
+)
+def test_a_loaded_policy_acts_as_shes_eval(run, scene):
+    ckpt = ROOT / "docs/runs" / run / "checkpoints/latest.ckpt"
+    report = shes.eval(ckpt, episodes=2, seed=1000, threads=2)
+    assert report["scene"] == scene
+    scores, progress = _eval_in_python(ckpt, scene, 2, 1000)
+    assert scores == report["scores"]
+    if scene == "flagrun":
+        assert progress == report["mean_progress"], "the same floats, summed in the same order"
+    agent = shes.load_policy(ckpt)
+    assert agent.method == ("es" if scene == "flagrun" else "shes")
+
+
+def test_the_vector_env_steps_each_env_as_alone_and_autoresets():
+    n, steps = 4, 60
+    vec = gymnasium.make_vec("shes/AntFlagrun-v0", num_envs=n, vectorization_mode="vector_entry_point", episode_steps=25)
+    obs, _ = vec.reset(seed=11)
+    assert obs.shape == (n, 32) and obs.dtype == np.float32
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-30, 30, size=(steps, n, 8))
+    history = [obs]
+    rewards, ends = [], []
+    for t in range(steps):
+        obs, r, term, trunc, _ = vec.step(actions[t])
+        history.append(obs), rewards.append(r), ends.append(term | trunc)
+    # Env i alone, its first two episodes (25 steps each, then one reset step).
+    for i in range(n):
+        alone = shes.ShesEnv(scene="flagrun", episode_steps=25)
+        first = shes._core.derive_seed(shes._core.derive_seed(11, i), 0)
+        o, _ = alone.reset(seed=first)
+        np.testing.assert_array_equal(o, history[0][i])
+        t = 0
+        while True:
+            o, r, te, tr, _ = alone.step(actions[t, i])
+            np.testing.assert_array_equal(o, history[t + 1][i])
+            assert r == rewards[t][i]
+            t += 1
+            if te or tr:
+                break
+        assert ends[t - 1][i]
+        # Next step: the autoreset, reward 0, the second episode's start.
+        second = shes._core.derive_seed(shes._core.derive_seed(11, i), 1)
+        o, _ = alone.reset(seed=second)
+        np.testing.assert_array_equal(o, history[t + 1][i])
+        assert rewards[t][i] == 0.0 and not ends[t][i]
+    # Any thread count: the same numbers.
+    one = shes.ShesVectorEnv(n, scene="flagrun", episode_steps=25, threads=1)
+    o, _ = one.reset(seed=11)
+    for t in range(steps):
+        o, r, _, _, _ = one.step(actions[t])
+    np.testing.assert_array_equal(o, history[-1])
+
+
+def test_bad_input_is_a_python_error_not_a_crash():
+    env = shes.ShesEnv(scene="gather")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="8 values"):
+        env.step(np.zeros(3))
+    with pytest.raises(ValueError, match="cannot read"):
+        shes.ShesEnv(scene="no/such/scene.toml")
+    with pytest.raises(ValueError):
+        shes.load_policy(ROOT / "README.md")
+    with pytest.raises(ValueError, match="shape"):
+        shes.ShesVectorEnv(2, scene="maze").step(np.zeros((3, 8)))
+
+
+TINY = {
+    "scene": "maze",
+    "policies": 8,
+    "episodes": 1,
+    "episode_steps": 50,
+    "noise_table_size": 2_000_000,
+    "hidden": [16],
+    "eval_every": 2,
+    "eval_episodes": 2,
+}
+
+
+def test_train_and_eval_from_python(tmp_path):
+    run = shes.train(TINY, out=tmp_path / "run", generations=2, threads=2)
+    assert (run / "checkpoints/latest.ckpt").exists()
+    lines = (run / "metrics.jsonl").read_text().splitlines()
+    assert len(lines) == 2
+    again = shes.train(resume=run, generations=3)
+    assert again == run and len((run / "metrics.jsonl").read_text().splitlines()) == 3
+    report = shes.eval(run / "checkpoints/latest.ckpt", episodes=2)
+    assert report["generation"] == 3 and len(report["scores"]) == 2
+    with pytest.raises(ValueError, match="policies"):
+        shes.train({**TINY, "policies": 7}, out=tmp_path / "bad")
+    assert not (tmp_path / "bad").exists()
+
+
+def test_ctrl_c_checkpoints_and_raises_keyboard_interrupt(tmp_path):
+    timer = threading.Timer(1.5, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        shes.train({**TINY, "eval_every": 0, "checkpoint_every": 1000}, out=tmp_path / "run", generations=100_000)
+    timer.cancel()
+    assert (tmp_path / "run/checkpoints/latest.ckpt").exists()
