@@ -438,3 +438,30 @@ fn python_reference_rollouts_are_current() {
         path.display()
     );
 }
+
+/// Every observation value stays within the bounds the env declares (the
+/// Python package's observation spaces), under random torques.
+#[test]
+fn observations_stay_within_their_declared_bounds() {
+    use rand::{RngExt, SeedableRng};
+    for name in ["maze", "gather", "flagrun", "ant"] {
+        let mut env = Scenario::new(Scene::load(name).unwrap(), ant()).env(Mode::Training);
+        let bounds = env.obs_bounds();
+        assert_eq!(bounds.len(), env.obs_size(), "{name}");
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(5);
+        let inside = |obs: &[f32]| {
+            obs.iter()
+                .zip(&bounds)
+                .all(|(v, (lo, hi))| (*lo..=*hi).contains(v))
+        };
+        assert!(inside(env.reset(1)), "{name} at reset");
+        for t in 0..600 {
+            let action: Vec<f64> = (0..8).map(|_| rng.random_range(-30.0..30.0)).collect();
+            let step = env.step(&action);
+            assert!(inside(step.obs), "{name}, step {t}: {:?}", step.obs);
+            if step.terminated || step.truncated {
+                env.reset(t);
+            }
+        }
+    }
+}

@@ -22,7 +22,8 @@ SCENES = {
 def _spaces(core):
     low, high = core.action_bounds
     action = spaces.Box(np.asarray(low, np.float32), np.asarray(high, np.float32), dtype=np.float32)
-    observation = spaces.Box(-np.inf, np.inf, shape=(core.obs_size,), dtype=np.float32)
+    obs_low, obs_high = core.obs_bounds
+    observation = spaces.Box(np.asarray(obs_low, np.float32), np.asarray(obs_high, np.float32), dtype=np.float32)
     return observation, action
 
 

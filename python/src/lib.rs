@@ -146,6 +146,12 @@ impl Env {
         )
     }
 
+    /// Each observation value's (low, high).
+    #[getter]
+    fn obs_bounds(&self) -> (Vec<f32>, Vec<f32>) {
+        self.env.obs_bounds().into_iter().unzip()
+    }
+
     /// Where the robot's qpos and qvel lie in the observation.
     #[getter]
     fn robot_obs(&self) -> (usize, usize) {
@@ -235,8 +241,9 @@ struct VecEnv {
 }
 
 impl VecEnv {
-    fn episode_seed(&self, i: usize) -> u64 {
-        derive_seed(derive_seed(self.seed, i as u64), self.episodes[i])
+    /// The seed of env `i`'s episode `k`.
+    fn episode_seed(&self, i: usize, k: u64) -> u64 {
+        derive_seed(derive_seed(self.seed, i as u64), k)
     }
 }
 
@@ -287,7 +294,9 @@ impl VecEnv {
         self.seed = seed;
         self.episodes.iter_mut().for_each(|e| *e = 0);
         self.ended.iter_mut().for_each(|e| *e = false);
-        let seeds: Vec<u64> = (0..self.envs.len()).map(|i| self.episode_seed(i)).collect();
+        let seeds: Vec<u64> = (0..self.envs.len())
+            .map(|i| self.episode_seed(i, 0))
+            .collect();
         let obs_size = self.envs[0].obs_size();
         let (envs, obs, pool) = (&mut self.envs, &mut self.obs, &self.pool);
         py.detach(|| {
@@ -327,10 +336,7 @@ impl VecEnv {
         }
         let actions = actions.as_slice().map_err(value_error)?;
         let seeds: Vec<Option<u64>> = (0..n)
-            .map(|i| {
-                self.ended[i]
-                    .then(|| derive_seed(derive_seed(self.seed, i as u64), self.episodes[i] + 1))
-            })
+            .map(|i| self.ended[i].then(|| self.episode_seed(i, self.episodes[i] + 1)))
             .collect();
         let mut results = vec![(0.0f64, false, false); n];
         let (envs, obs, pool) = (&mut self.envs, &mut self.obs, &self.pool);
@@ -354,11 +360,13 @@ impl VecEnv {
                     });
             })
         });
-        for i in 0..n {
-            if self.ended[i] {
-                self.episodes[i] += 1;
+        for ((ended, episodes), result) in
+            self.ended.iter_mut().zip(&mut self.episodes).zip(&results)
+        {
+            if *ended {
+                *episodes += 1;
             }
-            self.ended[i] = results[i].1 || results[i].2;
+            *ended = result.1 || result.2;
         }
         let obs = self.obs.clone().into_pyarray(py).reshape([n, obs_size])?;
         let rewards: Vec<f64> = results.iter().map(|r| r.0).collect();

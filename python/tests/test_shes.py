@@ -32,7 +32,7 @@ def test_make_check_and_1000_random_steps(env_id):
     episodes = 0
     for _ in range(1000):
         obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
-        assert np.isfinite(obs).all() and math.isfinite(reward)
+        assert env.observation_space.contains(obs) and math.isfinite(reward)
         if terminated or truncated:
             episodes += 1
             obs, info = env.reset()

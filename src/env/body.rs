@@ -90,6 +90,18 @@ impl AntBody {
         }
     }
 
+    /// The bounds of [`AntBody::write_obs`]'s values: the free joint's
+    /// quaternion in [−1, 1], the velocities as clamped, the rest unbounded.
+    pub fn obs_bounds(&self) -> Vec<(f32, f32)> {
+        let v = QVEL_CLAMP as f32;
+        let mut bounds = vec![super::UNBOUNDED; self.robot.nq()];
+        for b in &mut bounds[3..7] {
+            *b = (-1.0, 1.0);
+        }
+        bounds.extend(std::iter::repeat_n((-v, v), self.robot.nv()));
+        bounds
+    }
+
     pub fn walls(&self) -> &[StaticBox] {
         &self.walls
     }

@@ -159,6 +159,13 @@ impl Env for AntFlagrun {
         self.body.num_controls()
     }
 
+    /// sin θ, cos θ in [−1, 1], d / 1000 ≥ 0, then the robot's.
+    fn obs_bounds(&self) -> Vec<(f32, f32)> {
+        let mut bounds = vec![(-1.0, 1.0), (-1.0, 1.0), (0.0, f32::INFINITY)];
+        bounds.extend(self.body.obs_bounds());
+        bounds
+    }
+
     fn robot_obs(&self) -> std::ops::Range<usize> {
         GOAL_INPUTS..self.obs.len()
     }

@@ -177,6 +177,14 @@ impl Env for AntGather {
         self.body.num_controls()
     }
 
+    /// The robot's, the sensors in [0, 1], then the time (≥ 0).
+    fn obs_bounds(&self) -> Vec<(f32, f32)> {
+        let mut bounds = self.body.obs_bounds();
+        bounds.extend(std::iter::repeat_n((0.0, 1.0), 2 * self.scene.sensors.bins));
+        bounds.push((0.0, f32::INFINITY));
+        bounds
+    }
+
     fn robot_obs(&self) -> std::ops::Range<usize> {
         0..self.body.obs_size()
     }

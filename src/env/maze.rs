@@ -115,6 +115,14 @@ impl Env for AntMaze {
         self.body.num_controls()
     }
 
+    /// The robot's, then the time (≥ 0) and the target (unbounded).
+    fn obs_bounds(&self) -> Vec<(f32, f32)> {
+        let mut bounds = self.body.obs_bounds();
+        bounds.push((0.0, f32::INFINITY));
+        bounds.resize(self.obs.len(), super::UNBOUNDED);
+        bounds
+    }
+
     fn robot_obs(&self) -> std::ops::Range<usize> {
         0..self.body.obs_size()
     }

@@ -81,6 +81,9 @@ pub trait Env: Send {
     /// Where the robot's qpos and qvel lie in the observation (what a
     /// primitive with `primitive_obs = robot` reads).
     fn robot_obs(&self) -> Range<usize>;
+    /// Each observation value's (low, high): clamped velocities ±10,
+    /// quaternions, sines and sensors in their ranges, the rest unbounded.
+    fn obs_bounds(&self) -> Vec<(f32, f32)>;
     /// Starts an episode; everything random in it derives from `seed`.
     fn reset(&mut self, seed: u64) -> &[f32];
     /// Applies `action` (clamped to the actuators' ranges) for one env step.
@@ -121,6 +124,9 @@ impl<E: Env> Env for TimeLimit<E> {
     fn robot_obs(&self) -> Range<usize> {
         self.env.robot_obs()
     }
+    fn obs_bounds(&self) -> Vec<(f32, f32)> {
+        self.env.obs_bounds()
+    }
     fn reset(&mut self, seed: u64) -> &[f32] {
         self.t = 0;
         self.env.reset(seed)
@@ -142,6 +148,9 @@ impl<E: Env> Env for TimeLimit<E> {
         self.env.objects()
     }
 }
+
+/// An unbounded observation value.
+pub const UNBOUNDED: (f32, f32) = (f32::NEG_INFINITY, f32::INFINITY);
 
 /// Training (random targets) or the evaluation protocol (the maze's fixed
 /// target; Gather and Flagrun are the same in both).

@@ -88,6 +88,10 @@ impl Env for AntWalk {
         self.body.num_controls()
     }
 
+    fn obs_bounds(&self) -> Vec<(f32, f32)> {
+        self.body.obs_bounds()
+    }
+
     fn robot_obs(&self) -> std::ops::Range<usize> {
         0..self.obs.len()
     }
