@@ -192,3 +192,19 @@ def test_ctrl_c_checkpoints_and_raises_keyboard_interrupt(tmp_path):
         shes.train({**TINY, "eval_every": 0, "checkpoint_every": 1000}, out=tmp_path / "run", generations=100_000)
     timer.cancel()
     assert (tmp_path / "run/checkpoints/latest.ckpt").exists()
+
+
+def test_record_video_writes_an_episode(tmp_path):
+    pytest.importorskip("moviepy")
+    from gymnasium.wrappers import RecordVideo
+
+    env = gymnasium.make("shes/AntMaze-v0", render_mode="rgb_array", width=120, height=120, episode_steps=30)
+    env = RecordVideo(env, video_folder=str(tmp_path), episode_trigger=lambda e: True, disable_logger=True)
+    env.reset(seed=2)
+    done = False
+    while not done:
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        done = terminated or truncated
+    env.close()
+    videos = list(tmp_path.glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1000
