@@ -256,3 +256,70 @@ fn bench_env_prints_json() {
         assert!(v[key].as_f64().unwrap() > 0.0, "{key}");
     }
 }
+
+/// `shes export` writes the documented schema: both SHES networks with
+/// their layer shapes, statistics and the hierarchy's constants; the
+/// parameters are the checkpoint's, layer by layer.
+#[test]
+fn export_writes_the_shes_policy_schema() {
+    let dir = temp_dir("export");
+    let ckpt = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("docs/runs/gather-shes-glorot/checkpoints/latest.ckpt");
+    let out = dir.join("policy.json");
+    let result = shes()
+        .args(["export", "--checkpoint"])
+        .arg(&ckpt)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(
+        (doc["format"].as_str(), doc["version"].as_u64()),
+        (Some("shes-policy"), Some(1))
+    );
+    assert_eq!(doc["method"], "shes");
+    assert_eq!(doc["hierarchy"]["interval"], 25);
+    let (_, states) = shes::es::checkpoint::load(&ckpt).unwrap();
+    for (net, state) in doc["networks"].as_array().unwrap().iter().zip(&states) {
+        let mut flat = Vec::new();
+        for layer in net["layers"].as_array().unwrap() {
+            for row in layer["weights"].as_array().unwrap() {
+                flat.extend(
+                    row.as_array()
+                        .unwrap()
+                        .iter()
+                        .map(|v| v.as_f64().unwrap() as f32),
+                );
+            }
+            flat.extend(
+                layer["bias"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_f64().unwrap() as f32),
+            );
+        }
+        assert!(
+            flat == state.theta,
+            "{}: the checkpoint's parameters, in order",
+            net["name"]
+        );
+        assert_eq!(net["obs_mean"].as_array().unwrap().len(), state.obs.dim());
+    }
+    // Not a checkpoint: an error naming the file, nothing written.
+    let bad = shes()
+        .args(["export", "--checkpoint", "README.md", "--out"])
+        .arg(dir.join("bad.json"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("README.md"));
+    assert!(!dir.join("bad.json").exists());
+}

@@ -528,6 +528,25 @@ fn eval(
     .map_err(value_error)
 }
 
+/// A checkpoint's policies in `shes export`'s schema (a JSON text).
+#[pyfunction]
+#[pyo3(signature = (checkpoint, robot_urdf = None, robot_params = None))]
+fn export(
+    checkpoint: PathBuf,
+    robot_urdf: Option<PathBuf>,
+    robot_params: Option<PathBuf>,
+) -> PyResult<String> {
+    let robot = match (&robot_urdf, &robot_params) {
+        (None, None) => None,
+        _ => Some(robot_files(robot_urdf, robot_params)?),
+    };
+    let trained = cli::open_checkpoint(&checkpoint, robot).map_err(value_error)?;
+    Ok(trained
+        .learner
+        .export(&trained.config.scene, &trained.state)
+        .to_string())
+}
+
 /// The seed `shes eval` gives evaluation episode `episode` of run seed
 /// `seed` (to replay one in Python).
 #[pyfunction]
@@ -542,6 +561,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Policy>()?;
     m.add_function(wrap_pyfunction!(train, m)?)?;
     m.add_function(wrap_pyfunction!(eval, m)?)?;
+    m.add_function(wrap_pyfunction!(export, m)?)?;
     m.add_function(wrap_pyfunction!(evaluation_seed, m)?)?;
     m.add_function(wrap_pyfunction!(derive_seed_py, m)?)?;
     Ok(())

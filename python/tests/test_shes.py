@@ -208,3 +208,39 @@ def test_record_video_writes_an_episode(tmp_path):
     env.close()
     videos = list(tmp_path.glob("*.mp4"))
     assert len(videos) == 1 and videos[0].stat().st_size > 1000
+
+
+def _run_exported():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("run_exported", ROOT / "tools/run_exported.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize(
+    "run, scene",
+    [("flagrun-es-1ep", "flagrun"), ("gather-shes-glorot", "gather")],
+)
+def test_an_exported_policy_acts_as_the_rust_one(run, scene):
+    """tools/run_exported.py (numpy alone) on the observations of an
+    evaluation episode gives the Rust policy's actions within 1e-5 of the
+    action range."""
+    ckpt = ROOT / "docs/runs" / run / "checkpoints/latest.ckpt"
+    doc = json.loads(shes._core.export(str(ckpt)))
+    assert doc["format"] == "shes-policy" and doc["version"] == 1
+    exported = _run_exported().ExportedPolicy(doc)
+    agent = shes.load_policy(ckpt)
+    env = shes.ShesEnv(scene=scene, evaluation=True)
+    obs, info = env.reset(seed=shes._core.evaluation_seed(1000, 0))
+    agent.reset(), exported.reset()
+    worst = 0.0
+    for _ in range(300):
+        rust = agent.act(obs, info)
+        mine = exported.act(obs, info["torso"], info["yaw"])
+        worst = max(worst, float(np.max(np.abs(rust - mine))) / 30.0)
+        obs, _, terminated, truncated, info = env.step(rust)
+        if terminated or truncated:
+            break
+    assert worst < 1e-5, f"largest difference {worst:.2e} of the action range"

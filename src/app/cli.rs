@@ -105,6 +105,22 @@ enum Command {
     Render(RenderArgs),
     /// Measure throughput.
     Bench(BenchArgs),
+    /// Write a checkpoint's trained policies as JSON (schema `shes-policy`,
+    /// version 1; `tools/run_exported.py` runs it with numpy alone).
+    Export(ExportArgs),
+}
+
+/// `shes export`'s flags.
+#[derive(clap::Args, Debug)]
+struct ExportArgs {
+    /// A checkpoint: RUN/checkpoints/latest.ckpt or gen-NNNNNN.ckpt.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// Output JSON file.
+    #[arg(long)]
+    out: PathBuf,
+    #[command(flatten)]
+    robot: RobotArgs,
 }
 
 /// `shes eval`'s flags.
@@ -589,6 +605,7 @@ pub fn run() -> Result<()> {
         Command::Trace(args) => trace_controls(args),
         Command::Render(args) => render_episode(args),
         Command::Bench(args) => bench_verb(args),
+        Command::Export(args) => export(args),
     }
 }
 
@@ -672,6 +689,23 @@ fn eval(args: EvalArgs) -> Result<()> {
         }
         println!("  episodes ended early (falls): {}", report.terminated);
     }
+    Ok(())
+}
+
+/// `shes export`: a checkpoint's policies as a `shes-policy` JSON file.
+fn export(args: ExportArgs) -> Result<()> {
+    let trained = open_checkpoint(&args.checkpoint, args.robot.given()?)?;
+    let doc = trained
+        .learner
+        .export(&trained.config.scene, &trained.state);
+    crate::fsutil::write_atomically(&args.out, doc.to_string().as_bytes())
+        .with_context(|| format!("cannot write {}", args.out.display()))?;
+    eprintln!(
+        "{} (generation {}) -> {}",
+        args.checkpoint.display(),
+        trained.state[0].generation,
+        args.out.display()
+    );
     Ok(())
 }
 

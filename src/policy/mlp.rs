@@ -58,6 +58,16 @@ impl Mlp {
         self.sizes[0]
     }
 
+    /// Layer widths, inputs first, outputs last.
+    pub fn sizes(&self) -> &[usize] {
+        &self.sizes
+    }
+
+    /// What the output layer's tanh is multiplied by.
+    pub fn output_scale(&self) -> f32 {
+        self.output_scale
+    }
+
     /// The same network reading `inputs` inputs.
     pub fn with_inputs(&self, inputs: usize) -> Mlp {
         let mut sizes = self.sizes.clone();

@@ -7,14 +7,14 @@
 //! `tests::accuracy`. Only +, ×, ÷: the same bits on every machine, and
 //! LLVM vectorises it in a loop.
 
-const P: [f32; 5] = [
+pub const P: [f32; 5] = [
     1.0,
     0.133_850_11,
     3.500_190_3e-3,
     2.067_946_8e-5,
     1.344_213_3e-8,
 ];
-const Q: [f32; 5] = [
+pub const Q: [f32; 5] = [
     1.0,
     0.467_183_32,
     2.589_483_2e-2,

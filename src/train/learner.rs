@@ -8,6 +8,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::config::{Method as MethodName, TrainConfig};
+use super::export;
 use super::flat::{self, FlatTask};
 use crate::env::episode::{Agent, EpisodeEnd};
 use crate::env::{Env, Mode, Scenario};
@@ -51,6 +52,10 @@ pub trait Learner: Method + Send {
 
     /// The trained policies of `state` as an [`Actor`] that owns them.
     fn actor(&self, state: &[EsState]) -> Box<dyn Actor>;
+
+    /// The trained policies of `state` (on `scene`) in the `shes export`
+    /// schema ([`super::export`]).
+    fn export(&self, scene: &str, state: &[EsState]) -> serde_json::Value;
 }
 
 /// Trained policies that own what they need and act one step at a time,
@@ -157,6 +162,29 @@ impl Learner for Shes<EnvFactory> {
             episode: HierarchyEpisode::default(),
         })
     }
+
+    fn export(&self, scene: &str, state: &[EsState]) -> serde_json::Value {
+        let h = &self.hierarchy;
+        let r = &h.primitive_obs;
+        let networks = vec![
+            export::network("controller", &h.controller, &state[0], "observation"),
+            export::network(
+                "primitive",
+                &h.primitive,
+                &state[1],
+                &format!("goal(3) + observation[{}:{}]", r.start, r.end),
+            ),
+        ];
+        let sizes = (h.controller.inputs(), h.primitive.outputs());
+        export::document(
+            "shes",
+            scene,
+            state,
+            sizes,
+            networks,
+            Some(export::hierarchy(h)),
+        )
+    }
 }
 
 impl Learner for FlatEs<FlatTask> {
@@ -183,6 +211,13 @@ impl Learner for FlatEs<FlatTask> {
             params: state[0].theta.clone(),
             norm: state[0].obs.normaliser(),
         })
+    }
+
+    fn export(&self, scene: &str, state: &[EsState]) -> serde_json::Value {
+        let policy = &self.task.policy;
+        let networks = vec![export::network("policy", policy, &state[0], "observation")];
+        let sizes = (policy.inputs(), policy.outputs());
+        export::document("es", scene, state, sizes, networks, None)
     }
 }
 

@@ -19,6 +19,7 @@
 
 pub mod chart;
 pub mod config;
+pub mod export;
 pub mod flat;
 pub mod learner;
 pub mod plot;
