@@ -186,11 +186,19 @@ def test_train_and_eval_from_python(tmp_path):
 
 
 def test_ctrl_c_checkpoints_and_raises_keyboard_interrupt(tmp_path):
-    timer = threading.Timer(1.5, lambda: os.kill(os.getpid(), signal.SIGINT))
+    # Python's own Ctrl-C handler, even where SIGINT came ignored (a
+    # background job of a script).
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    timer = threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT))
     timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        shes.train({**TINY, "eval_every": 0, "checkpoint_every": 1000}, out=tmp_path / "run", generations=100_000)
-    timer.cancel()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            shes.train({**TINY, "eval_every": 0, "checkpoint_every": 1000}, out=tmp_path / "run", generations=3000)
+    finally:
+        timer.cancel()
+        signal.signal(signal.SIGINT, previous)
+    lines = (tmp_path / "run/metrics.jsonl").read_text().splitlines()
+    assert 0 < len(lines) < 3000, "stopped early"
     assert (tmp_path / "run/checkpoints/latest.ckpt").exists()
 
 
