@@ -323,3 +323,59 @@ fn export_writes_the_shes_policy_schema() {
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("README.md"));
     assert!(!dir.join("bad.json").exists());
 }
+
+/// `shes eval --flags`: fixed Flagrun flags (the sim-to-sim episodes), the
+/// same scores every time; bad files and non-Flagrun checkpoints are
+/// errors naming what is wrong.
+#[test]
+fn eval_with_fixed_flags() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let walker = root.join("docs/runs/flagrun-es-1ep/checkpoints/latest.ckpt");
+    let eval = |ckpt: &PathBuf, flags: &std::path::Path, seed: &str| {
+        shes()
+            .args([
+                "eval",
+                "--json",
+                "--episodes",
+                "3",
+                "--seed",
+                seed,
+                "--checkpoint",
+            ])
+            .arg(ckpt)
+            .arg("--flags")
+            .arg(flags)
+            .output()
+            .unwrap()
+    };
+    let flags = data("flagrun_flags.csv");
+    let a = eval(&walker, &flags, "1");
+    let b = eval(&walker, &flags, "2");
+    assert!(a.status.success(), "{}", String::from_utf8_lossy(&a.stderr));
+    let scores = |o: &std::process::Output| {
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        v["scores"].clone()
+    };
+    // The walker's start is fixed and the flags too: the seed changes nothing.
+    assert_eq!(scores(&a), scores(&b));
+    let dir = temp_dir("flags");
+    for (text, says) in [
+        ("episode,dx,dy\n0,0,0\n", "not zero"),
+        ("episode,dx,dy\n1,1,1\n", "in order"),
+        ("episode,dx,dy\n0,1\n", "episode,dx,dy"),
+        ("# nothing\n", "no flags"),
+    ] {
+        let bad = dir.join("bad.csv");
+        std::fs::write(&bad, text).unwrap();
+        let out = eval(&walker, &bad, "1");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && err.contains(says) && err.contains("bad.csv"),
+            "{err}"
+        );
+    }
+    let gather = root.join("docs/runs/gather-shes-glorot/checkpoints/latest.ckpt");
+    let out = eval(&gather, &flags, "1");
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("only a Flagrun"));
+}

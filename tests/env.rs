@@ -465,3 +465,23 @@ fn observations_stay_within_their_declared_bounds() {
         }
     }
 }
+
+/// Fixed flag offsets: flag k is placed at the torso + offset k (cycled).
+#[test]
+fn fixed_flags_follow_their_offsets() {
+    let Scene::Flagrun(mut f) = Scene::load("flagrun").unwrap() else {
+        unreachable!()
+    };
+    f.flags.offsets = Some(vec![[2.0, 0.5], [-1.0, 3.0]]);
+    let mut env = Scenario::new(Scene::Flagrun(f), ant()).env(Mode::Evaluation);
+    env.reset(99);
+    assert_eq!(env.targets(), vec![[2.0, 0.5]], "from the start (0, 0)");
+    let mut torso = [0.0; 2];
+    for _ in 0..25 {
+        let s = env.step(&[0.0; 8]);
+        torso = [s.info.torso[0], s.info.torso[1]];
+    }
+    let t = env.targets();
+    assert_eq!(t.len(), 2);
+    assert_eq!(t[1], [torso[0] - 1.0, torso[1] + 3.0]);
+}

@@ -522,7 +522,7 @@ fn eval(
     };
     py.detach(|| -> anyhow::Result<String> {
         let trained = cli::open_checkpoint(Path::new(&checkpoint), robot)?;
-        let report = cli::evaluate_checkpoint(&trained, episodes, seed, threads)?;
+        let report = cli::evaluate_checkpoint(&trained, episodes, seed, threads, None)?;
         Ok(cli::eval_json(&trained, &report)?.to_string())
     })
     .map_err(value_error)

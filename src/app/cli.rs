@@ -142,6 +142,12 @@ struct EvalArgs {
     /// Worker threads [default: all cores]; the result is the same.
     #[arg(long)]
     threads: Option<usize>,
+    /// Flagrun: fixed flags instead of random ones, a CSV `episode,dx,dy`
+    /// of offsets from the torso where each flag is placed (episode e of
+    /// the evaluation uses the file's episode e mod their count); what
+    /// `tools/mujoco_rollout.py` reads too.
+    #[arg(long)]
+    flags: Option<PathBuf>,
     #[command(flatten)]
     robot: RobotArgs,
 }
@@ -616,8 +622,12 @@ pub fn evaluate_checkpoint(
     episodes: usize,
     seed: Option<u64>,
     threads: Option<usize>,
+    flags: Option<&learner::FixedFlags>,
 ) -> Result<crate::train::EvalReport> {
     anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
+    if flags.is_some() && !matches!(trained.world.scene, Scene::Flagrun(_)) {
+        bail!("--flags: only a Flagrun checkpoint walks to flags");
+    }
     let Trained {
         config,
         world,
@@ -631,8 +641,48 @@ pub fn evaluate_checkpoint(
             state,
             episodes,
             seed.unwrap_or(config.seed),
+            flags,
         )
     }))
+}
+
+/// A fixed-flags file: a header `episode,dx,dy`, then one row per flag,
+/// each episode's flags in order (offsets from the torso where the flag is
+/// placed, m); the episodes numbered 0, 1, ... without gaps.
+pub fn read_flags(path: &Path) -> Result<Vec<Vec<[f64; 2]>>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut episodes: Vec<Vec<[f64; 2]>> = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') || line.starts_with("episode") {
+            continue;
+        }
+        let at = || format!("{}:{}", path.display(), n + 1);
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        let [e, dx, dy] = fields[..] else {
+            bail!("{}: expected episode,dx,dy", at());
+        };
+        let e: usize = e.parse().with_context(|| format!("{}: episode", at()))?;
+        let offset = [dx, dy].map(|v| v.parse::<f64>());
+        let [Ok(dx), Ok(dy)] = offset else {
+            bail!("{}: dx and dy must be numbers", at());
+        };
+        if !(dx.is_finite() && dy.is_finite() && dx.hypot(dy) > 1e-6) {
+            bail!("{}: an offset must be finite and not zero", at());
+        }
+        if e == episodes.len() {
+            episodes.push(Vec::new());
+        }
+        anyhow::ensure!(
+            e + 1 == episodes.len(),
+            "{}: episodes must come in order 0, 1, 2, ...",
+            at()
+        );
+        episodes[e].push([dx, dy]);
+    }
+    anyhow::ensure!(!episodes.is_empty(), "{}: no flags", path.display());
+    Ok(episodes)
 }
 
 /// `shes eval --json`'s object: the report, the generation, env steps and
@@ -656,10 +706,12 @@ fn eval(args: EvalArgs) -> Result<()> {
         seed,
         json,
         threads,
+        flags,
         robot,
     } = args;
     let trained = open_checkpoint(&checkpoint, robot.given()?)?;
-    let report = evaluate_checkpoint(&trained, episodes, seed, threads)?;
+    let flags = flags.as_deref().map(read_flags).transpose()?;
+    let report = evaluate_checkpoint(&trained, episodes, seed, threads, flags.as_deref())?;
     let Trained { world, state, .. } = &trained;
     if json {
         println!("{}", eval_json(&trained, &report)?);

@@ -19,7 +19,8 @@
 //!
 //! **Flags**: at torso + `spread` · (u₁, u₂), u uniform in [−1, 1], redrawn
 //! while closer than `min_distance`; at reset from the start, then again
-//! from wherever the torso is every `interval` steps.
+//! from wherever the torso is every `interval` steps. With a fixed list of
+//! offsets (`shes eval --flags`), flag k is at the torso + offset k.
 //!
 //! **Reward** each step: 1 − d_t/d_c + (1 if d_t < 1), d_c the distance at
 //! which the flag was placed ([`super::goal::walk_reward`]).
@@ -109,7 +110,13 @@ impl AntFlagrun {
     }
 
     fn place_flag(&mut self, from: [f64; 2]) {
-        let position = Self::draw_flag(&self.scene.flags, from, &mut self.rng);
+        let position = match self.scene.flags.offsets.as_deref() {
+            Some(list) if !list.is_empty() => {
+                let o = list[self.placed.len() % list.len()];
+                [from[0] + o[0], from[1] + o[1]]
+            }
+            _ => Self::draw_flag(&self.scene.flags, from, &mut self.rng),
+        };
         let d_c = distance_2d(position, from);
         self.flag = Flag {
             position,

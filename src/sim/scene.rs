@@ -142,6 +142,11 @@ pub struct FlagRule {
     pub min_distance: f64,
     /// Env steps between flag moves.
     pub interval: u64,
+    /// A fixed list instead: flag k at the torso (when placed) + offsets[k]
+    /// (cycled), for episodes two engines can both run (`shes eval
+    /// --flags`). Not in the scene files.
+    #[serde(default, skip)]
+    pub offsets: Option<Vec<[f64; 2]>>,
 }
 
 /// The flagrun scene (file layout of `scenes/ant_flagrun.toml`).

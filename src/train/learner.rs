@@ -412,21 +412,39 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
     (mean, var.sqrt())
 }
 
+/// Fixed Flagrun flags for evaluation: episode e walks to the torso +
+/// `offsets[e % len][k]` for its k-th flag (so that two engines run the
+/// same episodes).
+pub type FixedFlags = [Vec<[f64; 2]>];
+
 /// The evaluation protocol: `episodes` episodes of the unperturbed
 /// policies, no action noise, the scene's evaluation mode, in parallel,
-/// seeds apart from every training seed.
+/// seeds apart from every training seed; on Flagrun with `flags`, when
+/// given, instead of random ones.
 pub fn evaluate(
     learner: &dyn Learner,
     scenario: &Scenario,
     state: &[EsState],
     episodes: usize,
     seed: u64,
+    flags: Option<&FixedFlags>,
 ) -> EvalReport {
+    let scenario_of = |e: usize| match (flags, &scenario.scene) {
+        (Some(flags), Scene::Flagrun(f)) if !flags.is_empty() => {
+            let mut f = f.clone();
+            f.flags.offsets = Some(flags[e % flags.len()].clone());
+            Scenario {
+                scene: Scene::Flagrun(f),
+                ..scenario.clone()
+            }
+        }
+        _ => scenario.clone(),
+    };
     // (score, score_best, diagnostics) per episode.
     let results: Vec<(f64, Option<f64>, Tally)> = (0..episodes)
         .into_par_iter()
         .map(|e| {
-            let mut env = scenario.env(Mode::Evaluation);
+            let mut env = scenario_of(e).env(Mode::Evaluation);
             let (end, tally) = learner.play(state, env.as_mut(), evaluation_seed(seed, e), None);
             (
                 scenario.score(&end.last),

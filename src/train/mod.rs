@@ -431,6 +431,7 @@ impl Run {
                 &self.state,
                 self.config.eval_episodes,
                 self.config.seed,
+                None,
             )
         });
         let wall_s = t0.elapsed().as_secs_f64();
