@@ -10,28 +10,8 @@ use std::process::Command;
 
 const SHES: &str = env!("CARGO_BIN_EXE_shes");
 
-/// Small enough for CI: 8 rollouts of one 50-step episode.
-const TINY: &[&str] = &[
-    "--set",
-    "policies=8",
-    "--set",
-    "episodes=1",
-    "--set",
-    "episode_steps=50",
-    "--set",
-    "noise_table_size=2000000",
-    "--set",
-    "hidden=[16]",
-    "--set",
-    "eval_every=2",
-    "--set",
-    "eval_episodes=2",
-    "--set",
-    "checkpoint_every=1",
-    "--set",
-    "obs_fraction=0.5",
-    "--quiet",
-];
+mod common;
+use common::TINY;
 
 fn temp_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("shes-mpi-{name}-{}", std::process::id()));

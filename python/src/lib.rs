@@ -46,6 +46,14 @@ fn robot_files(urdf: Option<PathBuf>, params: Option<PathBuf>) -> PyResult<Robot
     }
 }
 
+/// The robot's files when both are given (`None`: the caller's default).
+fn given_robot(urdf: Option<PathBuf>, params: Option<PathBuf>) -> PyResult<Option<RobotFiles>> {
+    match (&urdf, &params) {
+        (None, None) => Ok(None),
+        _ => robot_files(urdf, params).map(Some),
+    }
+}
+
 /// A scenario from a built-in scene name or a scene file.
 fn scenario(scene: &str, robot: RobotFiles, episode_steps: Option<u64>) -> PyResult<Scenario> {
     let (text, file) = Scene::text(scene).map_err(value_error)?;
@@ -402,10 +410,7 @@ impl Policy {
         robot_urdf: Option<PathBuf>,
         robot_params: Option<PathBuf>,
     ) -> PyResult<Policy> {
-        let robot = match (&robot_urdf, &robot_params) {
-            (None, None) => None,
-            _ => Some(robot_files(robot_urdf, robot_params)?),
-        };
+        let robot = given_robot(robot_urdf, robot_params)?;
         let Trained {
             config,
             world,
@@ -516,10 +521,7 @@ fn eval(
     robot_urdf: Option<PathBuf>,
     robot_params: Option<PathBuf>,
 ) -> PyResult<String> {
-    let robot = match (&robot_urdf, &robot_params) {
-        (None, None) => None,
-        _ => Some(robot_files(robot_urdf, robot_params)?),
-    };
+    let robot = given_robot(robot_urdf, robot_params)?;
     py.detach(|| -> anyhow::Result<String> {
         let trained = cli::open_checkpoint(Path::new(&checkpoint), robot)?;
         let report = cli::evaluate_checkpoint(&trained, episodes, seed, threads, None)?;
@@ -536,10 +538,7 @@ fn export(
     robot_urdf: Option<PathBuf>,
     robot_params: Option<PathBuf>,
 ) -> PyResult<String> {
-    let robot = match (&robot_urdf, &robot_params) {
-        (None, None) => None,
-        _ => Some(robot_files(robot_urdf, robot_params)?),
-    };
+    let robot = given_robot(robot_urdf, robot_params)?;
     let trained = cli::open_checkpoint(&checkpoint, robot).map_err(value_error)?;
     Ok(trained
         .learner

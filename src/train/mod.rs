@@ -201,43 +201,28 @@ impl Run {
         let text = std::fs::read_to_string(&config_path)
             .with_context(|| format!("{} is not a run folder (no config.toml)", dir.display()))?;
         let config = TrainConfig::from_file(&text, &config_path.display().to_string())?;
-        config.validate()?;
         let scene_path = dir.join("scene.toml");
         let scene_text = std::fs::read_to_string(&scene_path)
             .with_context(|| format!("cannot read {}", scene_path.display()))?;
-        let scene = Scene::parse(&scene_text, &scene_path.display().to_string())?;
         let robot = run_robot(dir, robot)?;
-        let world = config.scenario(scene, robot.model()?);
-        let learner = learner::build(&config, &world)?;
+        let mut run = Run::assemble(dir, config, scene_text, robot, cancel, true)?;
         let latest = dir.join("checkpoints/latest.ckpt");
-        let state = if latest.exists() {
+        if latest.exists() {
             let (saved_config, states) = checkpoint::load(&latest)?;
             // Compared as settings, not text: a key added since the run
             // began takes its default on both sides.
             let saved = TrainConfig::from_file(&saved_config, &latest.display().to_string())?;
-            if saved != config {
+            if saved != run.config {
                 bail!(
                     "{}: its config differs from {}",
                     latest.display(),
                     config_path.display()
                 );
             }
-            learner::state_from(learner.as_ref(), states)
-                .map_err(|m| anyhow::anyhow!("{}: {m}", latest.display()))?
-        } else {
-            learner.initial_state()
-        };
-        Ok(Run {
-            dir: dir.to_path_buf(),
-            config,
-            world,
-            learner,
-            state,
-            cancel,
-            writes: true,
-            scene_text,
-            robot,
-        })
+            run.state = learner::state_from(run.learner.as_ref(), states)
+                .map_err(|m| anyhow::anyhow!("{}: {m}", latest.display()))?;
+        }
+        Ok(run)
     }
 
     /// The run another process holds, to train in step with it without
@@ -253,21 +238,36 @@ impl Run {
     ) -> Result<Run> {
         let origin = format!("{} (from the writing process)", dir.display());
         let config = TrainConfig::from_file(config_text, &origin)?;
+        let mut run = Run::assemble(dir, config, scene_text, robot, cancel, false)?;
+        let (_, states) = checkpoint::decode(checkpoint_bytes, &origin)?;
+        run.state = learner::state_from(run.learner.as_ref(), states)
+            .map_err(|m| anyhow::anyhow!("{origin}: {m}"))?;
+        Ok(run)
+    }
+
+    /// A run of `config` on the scene in `scene_text` (as `dir`'s
+    /// scene.toml) and `robot`, at its start.
+    fn assemble(
+        dir: &Path,
+        config: TrainConfig,
+        scene_text: String,
+        robot: RobotFiles,
+        cancel: Arc<AtomicBool>,
+        writes: bool,
+    ) -> Result<Run> {
         config.validate()?;
-        let scene = Scene::parse(&scene_text, &origin)?;
+        let scene_file = dir.join("scene.toml").display().to_string();
+        let scene = Scene::parse(&scene_text, &scene_file)?;
         let world = config.scenario(scene, robot.model()?);
         let learner = learner::build(&config, &world)?;
-        let (_, states) = checkpoint::decode(checkpoint_bytes, &origin)?;
-        let state = learner::state_from(learner.as_ref(), states)
-            .map_err(|m| anyhow::anyhow!("{origin}: {m}"))?;
         Ok(Run {
             dir: dir.to_path_buf(),
+            state: learner.initial_state(),
             config,
             world,
             learner,
-            state,
             cancel,
-            writes: false,
+            writes,
             scene_text,
             robot,
         })
