@@ -113,8 +113,10 @@ class ShesVectorEnv(VectorEnv):
         episode_steps: int | None = None,
         evaluation: bool = False,
         threads: int | None = None,
-        **_ignored,
+        render_mode: str | None = None,
     ):
+        if render_mode is not None:
+            raise ValueError("ShesVectorEnv does not render: make single envs to record videos")
         self._core = _core.VecEnv(num_envs, scene, robot_urdf, robot_params, episode_steps, evaluation, threads)
         probe = _core.Env(scene, robot_urdf, robot_params, episode_steps, evaluation)
         self.num_envs = num_envs
