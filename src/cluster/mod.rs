@@ -6,9 +6,10 @@
 //! generation, every rank derives the same work items from the state, runs
 //! its contiguous [`share`] of them on its own threads, and the outcomes
 //! are gathered, in item order, to every rank, which folds them into the
-//! same next state. Only the outcomes travel: a few hundred bytes per
-//! rollout, independent of the network size. So the bytes written are those
-//! of a single process for any number of ranks and threads.
+//! same next state. Only the outcomes travel: about 120 bytes per
+//! rollout (31 kB per paper-setting generation), whatever the network
+//! size. So the bytes written are those of a single process for any number
+//! of ranks and threads.
 
 #[cfg(feature = "mpi")]
 pub mod mpi;
