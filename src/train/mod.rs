@@ -492,8 +492,8 @@ fn open_append(path: &Path) -> Result<std::fs::File> {
 }
 
 /// A progress bar on a terminal, plain lines otherwise, nothing if quiet.
-/// The bar counts episodes, so that it moves within a generation and its
-/// ETA comes from the measured rate.
+/// The bar counts episodes (those of finished rollouts), so that it moves
+/// within a generation and its ETA comes from the measured rate.
 struct Progress {
     bar: Option<indicatif::ProgressBar>,
     plain: bool,
