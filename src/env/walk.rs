@@ -171,15 +171,16 @@ mod tests {
         }
         // Settling on its legs moves the torso a little: about 1 per step.
         assert!((still / 20.0 - 1.0).abs() < 0.2, "{still}");
-        // Full torque on every joint costs ctrl_cost_weight x 8 per step;
-        // torques past the limit cost no more than the limit.
+        // The reward is the forward term + 1 − 0.5 Σ (torque / limit)²:
+        // full torque on every joint costs 0.5 × 8, and torques past the
+        // limit cost no more than the limit.
         let mut env = env;
         env.reset(0);
-        let r = env.step(&[1e6; 8]).reward;
-        let moved = env.step(&[0.0; 8]).info.torso[0];
-        assert!(
-            r < 1.0 - 0.5 * 8.0 + 5.0 && r > 1.0 - 0.5 * 8.0 - 5.0,
-            "{r} (moved {moved})"
-        );
+        let before = env.torso_pose().0[0];
+        let step = env.step(&[1e6; 8]);
+        let forward = (step.info.torso[0] - before) / 0.1;
+        assert!(!step.terminated);
+        let rest = step.reward - forward;
+        assert!((rest - (1.0 - 0.5 * 8.0)).abs() < 1e-9, "{rest}");
     }
 }

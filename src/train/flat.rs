@@ -59,6 +59,34 @@ pub fn tally(end: &EpisodeEnd) -> Tally {
     }
 }
 
+/// The buffers of one normalise-then-forward pass, kept between steps.
+pub struct FlatForward {
+    scratch: MlpScratch,
+    input: Vec<f32>,
+}
+
+impl FlatForward {
+    pub fn new(policy: &Mlp) -> FlatForward {
+        FlatForward {
+            scratch: policy.scratch(),
+            input: vec![0.0; policy.inputs()],
+        }
+    }
+
+    /// `action` = the policy's output for `obs` normalised by `norm`.
+    pub fn run(
+        &mut self,
+        policy: &Mlp,
+        params: &[f32],
+        norm: &ObsNorm,
+        obs: &[f32],
+        action: &mut [f32],
+    ) {
+        norm.apply(obs, &mut self.input);
+        policy.forward(params, &self.input, &mut self.scratch, action);
+    }
+}
+
 /// The flat policy acting: normalise, forward.
 pub struct FlatAgent<'a> {
     policy: &'a Mlp,
@@ -66,8 +94,7 @@ pub struct FlatAgent<'a> {
     norm: &'a ObsNorm,
     /// Receives every raw observation, when recording.
     sink: Option<&'a mut ObsStats>,
-    scratch: MlpScratch,
-    input: Vec<f32>,
+    forward: FlatForward,
 }
 
 impl<'a> FlatAgent<'a> {
@@ -82,8 +109,7 @@ impl<'a> FlatAgent<'a> {
             params,
             norm,
             sink,
-            scratch: policy.scratch(),
-            input: vec![0.0; policy.inputs()],
+            forward: FlatForward::new(policy),
         }
     }
 }
@@ -93,9 +119,8 @@ impl Agent for FlatAgent<'_> {
         if let Some(s) = self.sink.as_deref_mut() {
             s.push(obs);
         }
-        self.norm.apply(obs, &mut self.input);
-        self.policy
-            .forward(self.params, &self.input, &mut self.scratch, action);
+        self.forward
+            .run(self.policy, self.params, self.norm, obs, action);
     }
 }
 

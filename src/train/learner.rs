@@ -104,14 +104,15 @@ struct FlatActor {
     policy: Mlp,
     params: Vec<f32>,
     norm: ObsNorm,
+    forward: flat::FlatForward,
 }
 
 impl Actor for FlatActor {
     fn reset(&mut self) {}
 
-    fn act(&mut self, obs: &[f32], torso: [f64; 2], yaw: f64, action: &mut [f32]) {
-        flat::FlatAgent::new(&self.policy, &self.params, &self.norm, None)
-            .act(obs, torso, yaw, action);
+    fn act(&mut self, obs: &[f32], _torso: [f64; 2], _yaw: f64, action: &mut [f32]) {
+        self.forward
+            .run(&self.policy, &self.params, &self.norm, obs, action);
     }
 }
 
@@ -210,6 +211,7 @@ impl Learner for FlatEs<FlatTask> {
             policy: self.task.policy.clone(),
             params: state[0].theta.clone(),
             norm: state[0].obs.normaliser(),
+            forward: flat::FlatForward::new(&self.task.policy),
         })
     }
 
