@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 
-use super::{bench, render, trace};
+use super::{bench, render, replay, trace};
 use crate::env::{Mode, Scenario};
 use crate::es::{EsState, checkpoint};
 use crate::hrl::ControllerKind;
@@ -100,8 +100,8 @@ enum Command {
     Compare(CompareArgs),
     /// Run open-loop controls and write the state trace (MuJoCo layout).
     Trace(TraceArgs),
-    /// Draw an episode top-down as SVG: open-loop controls, or a trained
-    /// checkpoint (with each goal its controller set).
+    /// Draw an episode top-down (SVG) or replay it in 3D (HTML): open-loop
+    /// controls, or a trained checkpoint (with each goal its controller set).
     Render(RenderArgs),
     /// Measure throughput.
     Bench(BenchArgs),
@@ -164,7 +164,8 @@ struct CompareArgs {
     /// eval_goal_reach_rate, eval_mean_progress, ...).
     #[arg(long, default_value = "eval_score")]
     metric: String,
-    /// Output SVG file.
+    /// Output file: .svg draws the episode top-down, .html writes a
+    /// self-contained 3D replay (open it in a browser; works offline).
     #[arg(long)]
     out: PathBuf,
 }
@@ -191,7 +192,7 @@ struct TraceArgs {
 /// `shes render`'s flags.
 #[derive(clap::Args, Debug)]
 struct RenderArgs {
-    /// A built-in scene (maze, gather) or a scene file [default: gather,
+    /// A built-in scene (maze, gather, flagrun, ant) or a scene file [default: gather,
     /// or the checkpoint's].
     #[arg(long)]
     scene: Option<String>,
@@ -208,7 +209,8 @@ struct RenderArgs {
     /// evaluation protocol.
     #[arg(long)]
     training: bool,
-    /// Output SVG file.
+    /// Output file: .svg draws the episode top-down, .html writes a
+    /// self-contained 3D replay (open it in a browser; works offline).
     #[arg(long)]
     out: PathBuf,
     #[command(flatten)]
@@ -812,7 +814,30 @@ fn trace_controls(args: TraceArgs) -> Result<()> {
     Ok(())
 }
 
-/// `shes render`: one episode drawn top-down.
+/// What `shes render` writes, by the output's extension.
+enum Picture {
+    /// A top-down SVG.
+    Svg,
+    /// A 3D replay page.
+    Html,
+}
+
+impl Picture {
+    fn of(out: &Path) -> Result<Picture> {
+        let ext = out.extension().and_then(|e| e.to_str()).unwrap_or("");
+        match ext.to_ascii_lowercase().as_str() {
+            "svg" => Ok(Picture::Svg),
+            "html" | "htm" => Ok(Picture::Html),
+            _ => anyhow::bail!(
+                "--out {}: the extension chooses the picture, .svg (top-down) or .html (3D replay)",
+                out.display()
+            ),
+        }
+    }
+}
+
+/// `shes render`: one episode, drawn top-down (SVG) or replayed in 3D
+/// (HTML).
 fn render_episode(args: RenderArgs) -> Result<()> {
     let RenderArgs {
         scene,
@@ -823,6 +848,7 @@ fn render_episode(args: RenderArgs) -> Result<()> {
         out,
         robot,
     } = args;
+    let picture = Picture::of(&out)?;
     let mode = if training {
         Mode::Training
     } else {
@@ -866,9 +892,18 @@ fn render_episode(args: RenderArgs) -> Result<()> {
             )
         }
     };
-    crate::fsutil::write_atomically(&out, render::svg(&record).as_bytes())
+    let page = match picture {
+        Picture::Svg => render::svg(&record),
+        Picture::Html => replay::html(&record),
+    };
+    crate::fsutil::write_atomically(&out, page.as_bytes())
         .with_context(|| format!("cannot write {}", out.display()))?;
-    eprintln!("{} -> {}", record.title, out.display());
+    eprintln!(
+        "{} -> {} ({} bytes)",
+        record.title,
+        out.display(),
+        page.len()
+    );
     Ok(())
 }
 

@@ -4,9 +4,11 @@
 
 use std::fmt::Write as _;
 
+use super::replay::{Film, Filmed};
 use crate::env::gather::Object;
 use crate::env::{Env, Mode, Scenario};
 use crate::es::EsState;
+use crate::hrl::GoalSet;
 use crate::sim::physics::StaticBox;
 use crate::sim::scene::Scene;
 use crate::train::chart::escape;
@@ -23,10 +25,11 @@ pub struct EpisodeRecord {
     /// Drawn as a circle around each target (the maze's success radius).
     pub target_radius: Option<f64>,
     pub objects: Vec<Object>,
-    /// Controller goals: (torso when set, absolute target).
-    pub goals: Vec<([f64; 2], [f64; 2])>,
+    pub goals: Vec<GoalSet>,
     pub total_reward: f64,
     pub steps: u64,
+    /// The link poses, for a 3D replay.
+    pub film: Film,
 }
 
 /// Runs one episode of `scenario` from `seed`, `drive` choosing the
@@ -43,10 +46,12 @@ pub fn record_episode(
         walls: scene.walls(),
         ..EpisodeRecord::default()
     };
-    let mut env = scenario.env(mode);
-    drive(env.as_mut(), seed, &mut record);
+    let film = Film::new(&scenario.robot, &scenario.physics);
+    let mut env = Filmed::new(scenario.env(mode), film);
+    drive(&mut env, seed, &mut record);
     record.targets = env.targets();
     record.objects = env.objects().to_vec();
+    record.film = env.take();
     let steps = plural(record.steps as usize, "step");
     record.title = match scene {
         Scene::Maze(m) => {
@@ -156,7 +161,7 @@ pub fn svg(record: &EpisodeRecord) -> String {
         .path
         .iter()
         .chain(&record.targets)
-        .chain(record.goals.iter().map(|g| &g.1))
+        .chain(record.goals.iter().map(|g| &g.target))
     {
         grow(p, 1.0);
     }
@@ -237,9 +242,9 @@ pub fn svg(record: &EpisodeRecord) -> String {
             r##"<circle cx="{x:.1}" cy="{y:.1}" r="5" fill="#d1342f"/>"##
         );
     }
-    for &(from, target) in &record.goals {
-        let (x1, y1) = to(from);
-        let (x2, y2) = to(target);
+    for goal in &record.goals {
+        let (x1, y1) = to(goal.from);
+        let (x2, y2) = to(goal.target);
         let _ = writeln!(
             s,
             r##"<line x1="{x1:.1}" y1="{y1:.1}" x2="{x2:.1}" y2="{y2:.1}" stroke="#e08a1e" stroke-width="1" stroke-dasharray="3 2"/>"##
@@ -374,9 +379,14 @@ mod tests {
                     eaten_at: Some(4),
                 },
             ],
-            goals: vec![([3.0, 3.0], [6.0, 2.0])],
+            goals: vec![GoalSet {
+                step: 0,
+                from: [3.0, 3.0],
+                target: [6.0, 2.0],
+            }],
             total_reward: 0.0,
             steps: 1,
+            film: Film::default(),
         };
         let svg = svg(&record);
         assert!(svg.starts_with("<svg") && svg.ends_with("</svg>\n"));

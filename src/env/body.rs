@@ -3,7 +3,7 @@
 use rand::{RngExt, rngs::Xoshiro256PlusPlus};
 
 use crate::rng::standard_normal;
-use crate::sim::physics::{Base, PhysicsConfig, PhysicsError, StaticBox, World};
+use crate::sim::physics::{Base, LinkPose, PhysicsConfig, PhysicsError, StaticBox, World};
 use crate::sim::robot::RobotModel;
 use crate::sim::scene::Start;
 
@@ -77,6 +77,11 @@ impl AntBody {
     /// Torso position and yaw.
     pub fn torso(&self) -> ([f64; 3], f64) {
         self.world.root_pose_2d()
+    }
+
+    /// Appends every link's pose (for a 3D replay).
+    pub fn push_link_poses(&self, out: &mut Vec<LinkPose>) {
+        self.world.push_link_poses(out);
     }
 
     /// qpos, then qvel clamped to ±10, as f32.

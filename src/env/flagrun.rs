@@ -40,7 +40,7 @@ use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 use super::body::AntBody;
 use super::goal::{REACH_RADIUS, bearing_inputs, progress, walk_reward};
 use super::{Env, Info, Step, distance_2d};
-use crate::sim::physics::PhysicsConfig;
+use crate::sim::physics::{LinkPose, PhysicsConfig};
 use crate::sim::robot::RobotModel;
 use crate::sim::scene::{FlagRule, FlagrunScene};
 
@@ -179,6 +179,10 @@ impl Env for AntFlagrun {
 
     fn torso_pose(&self) -> ([f64; 3], f64) {
         self.body.torso()
+    }
+
+    fn push_link_poses(&self, out: &mut Vec<LinkPose>) {
+        self.body.push_link_poses(out);
     }
 
     fn reset(&mut self, seed: u64) -> &[f32] {

@@ -44,7 +44,7 @@ use rapier3d::prelude::{Pose, Vector};
 
 use super::body::AntBody;
 use super::{Env, Info, Step, distance_2d};
-use crate::sim::physics::PhysicsConfig;
+use crate::sim::physics::{LinkPose, PhysicsConfig};
 use crate::sim::robot::RobotModel;
 use crate::sim::scene::GatherScene;
 use crate::sim::sensors;
@@ -191,6 +191,10 @@ impl Env for AntGather {
 
     fn torso_pose(&self) -> ([f64; 3], f64) {
         self.body.torso()
+    }
+
+    fn push_link_poses(&self, out: &mut Vec<LinkPose>) {
+        self.body.push_link_poses(out);
     }
 
     fn reset(&mut self, seed: u64) -> &[f32] {

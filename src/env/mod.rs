@@ -26,7 +26,7 @@ pub mod walk;
 
 use std::ops::Range;
 
-use crate::sim::physics::PhysicsConfig;
+use crate::sim::physics::{LinkPose, PhysicsConfig};
 use crate::sim::robot::RobotModel;
 use crate::sim::scene::Scene;
 
@@ -91,6 +91,9 @@ pub trait Env: Send {
     /// The torso's position (m) and yaw (rad) now (as `info` reports after
     /// a step; also valid right after reset).
     fn torso_pose(&self) -> ([f64; 3], f64);
+    /// Appends every robot link's pose now, in the model's link order (a
+    /// 3D replay records them after reset and every step).
+    fn push_link_poses(&self, out: &mut Vec<LinkPose>);
     /// The targets an episode shows in pictures (the maze's goal).
     fn targets(&self) -> Vec<[f64; 2]> {
         Vec::new()
@@ -140,6 +143,9 @@ impl<E: Env> Env for TimeLimit<E> {
     }
     fn torso_pose(&self) -> ([f64; 3], f64) {
         self.env.torso_pose()
+    }
+    fn push_link_poses(&self, out: &mut Vec<LinkPose>) {
+        self.env.push_link_poses(out);
     }
     fn targets(&self) -> Vec<[f64; 2]> {
         self.env.targets()

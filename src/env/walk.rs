@@ -27,7 +27,7 @@ use rand::{SeedableRng, rngs::Xoshiro256PlusPlus};
 
 use super::body::AntBody;
 use super::{Env, Info, Step};
-use crate::sim::physics::PhysicsConfig;
+use crate::sim::physics::{LinkPose, PhysicsConfig};
 use crate::sim::robot::RobotModel;
 use crate::sim::scene::OpenScene;
 
@@ -98,6 +98,10 @@ impl Env for AntWalk {
 
     fn torso_pose(&self) -> ([f64; 3], f64) {
         self.body.torso()
+    }
+
+    fn push_link_poses(&self, out: &mut Vec<LinkPose>) {
+        self.body.push_link_poses(out);
     }
 
     fn reset(&mut self, seed: u64) -> &[f32] {

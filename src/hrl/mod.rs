@@ -262,6 +262,17 @@ struct Goal {
     reached: bool,
 }
 
+/// A goal the controller set, as pictures show it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GoalSet {
+    /// Env steps taken before it was set.
+    pub step: u64,
+    /// The torso (x, y) when it was set.
+    pub from: [f64; 2],
+    /// The absolute target (x, y).
+    pub target: [f64; 2],
+}
+
 /// The hierarchy as an [`Agent`]: a controller step every `interval`
 /// steps, the primitive's torques every step, the primitive's reward and
 /// the goal diagnostics kept along the way.
@@ -270,8 +281,8 @@ pub struct HierarchyAgent<'a> {
     policies: &'a Policies<'a>,
     scratch: &'a mut Scratch,
     sinks: Option<ObsSinks<'a>>,
-    /// Each goal set: (torso when set, absolute target), when recording.
-    goals: Option<&'a mut Vec<([f64; 2], [f64; 2])>>,
+    /// Each goal set, when recording.
+    goals: Option<&'a mut Vec<GoalSet>>,
     episode: HierarchyEpisode,
 }
 
@@ -292,7 +303,7 @@ impl<'a> HierarchyAgent<'a> {
         policies: &'a Policies<'a>,
         scratch: &'a mut Scratch,
         sinks: Option<ObsSinks<'a>>,
-        goals: Option<&'a mut Vec<([f64; 2], [f64; 2])>>,
+        goals: Option<&'a mut Vec<GoalSet>>,
     ) -> Self {
         HierarchyAgent {
             h,
@@ -367,7 +378,11 @@ impl<'a> HierarchyAgent<'a> {
         tally.goal_distance_sum += d_c;
         let target = [torso[0] + rel[0], torso[1] + rel[1]];
         if let Some(goals) = self.goals.as_mut() {
-            goals.push((torso, target));
+            goals.push(GoalSet {
+                step: self.episode.steps,
+                from: torso,
+                target,
+            });
         }
         Goal {
             target,
@@ -428,7 +443,7 @@ pub fn run_episode(
     action_noise: f32,
     scratch: &mut Scratch,
     sinks: Option<ObsSinks>,
-    goals: Option<&mut Vec<([f64; 2], [f64; 2])>>,
+    goals: Option<&mut Vec<GoalSet>>,
     path: Option<&mut Vec<[f64; 2]>>,
 ) -> EpisodeOutcome {
     let mut agent = HierarchyAgent::new(h, policies, scratch, sinks, goals);

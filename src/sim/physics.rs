@@ -162,6 +162,14 @@ pub struct StaticBox {
     pub half_extents: [f64; 3],
 }
 
+/// A link's pose in the world, as Rapier holds it (f32): position (m) and
+/// rotation as a unit quaternion (x, y, z, w). What a 3D replay draws.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LinkPose {
+    pub position: [f32; 3],
+    pub rotation: [f32; 4],
+}
+
 /// Whether the root moves freely (the normal case) or is welded in place.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Base {
@@ -740,6 +748,18 @@ impl World {
         )
     }
 
+    /// Appends every link's pose to `out`, in the model's link order.
+    pub fn push_link_poses(&self, out: &mut Vec<LinkPose>) {
+        out.extend(self.links.iter().map(|&link| {
+            let p = self.physics.bodies[link].position();
+            let (t, r) = (p.translation, p.rotation);
+            LinkPose {
+                position: [t.x, t.y, t.z],
+                rotation: [r.x, r.y, r.z, r.w],
+            }
+        }));
+    }
+
     /// The axis-aligned box (min, max corners, m) around every robot shape.
     pub fn robot_bounds(&self) -> ([f64; 3], [f64; 3]) {
         let mut lo = [f64::INFINITY; 3];
@@ -840,5 +860,50 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("solver_iterationz"), "{err}");
+    }
+
+    #[test]
+    fn link_poses_follow_the_hinges_from_the_root() {
+        use nalgebra::{Isometry3, Quaternion, Translation3, Unit, UnitQuaternion};
+        let model = RobotModel::ant().unwrap();
+        let mut world = World::new(&model, &PhysicsConfig::default(), Base::Free);
+        let mut qpos = model.reference_qpos();
+        let tilt = UnitQuaternion::from_euler_angles(0.1, -0.2, 0.7);
+        qpos[3..7].copy_from_slice(&[tilt.w, tilt.i, tilt.j, tilt.k]);
+        for (k, q) in qpos[7..].iter_mut().enumerate() {
+            *q = 0.3 - 0.1 * k as f64;
+        }
+        world.set_state(&qpos, &vec![0.0; model.nv()]).unwrap();
+        let mut poses = Vec::new();
+        world.push_link_poses(&mut poses);
+        assert_eq!(poses.len(), model.links.len());
+
+        // Forward kinematics from qpos, in f64.
+        let mut expected = vec![Isometry3::identity(); model.links.len()];
+        expected[0] = Isometry3::from_parts(
+            Translation3::new(qpos[0], qpos[1], qpos[2]),
+            UnitQuaternion::from_quaternion(Quaternion::new(qpos[3], qpos[4], qpos[5], qpos[6])),
+        );
+        for (k, h) in model.hinges.iter().enumerate() {
+            let turn = UnitQuaternion::from_axis_angle(&Unit::new_normalize(h.axis), qpos[7 + k]);
+            expected[h.child] = expected[h.parent] * h.origin * turn;
+        }
+        for (link, (got, want)) in poses.iter().zip(&expected).enumerate() {
+            let p = want.translation.vector;
+            let r = want.rotation;
+            for (g, w) in got.position.iter().zip([p.x, p.y, p.z]) {
+                assert!(
+                    (f64::from(*g) - w).abs() < 1e-5,
+                    "link {link}: {got:?} vs {want}"
+                );
+            }
+            let got_r = UnitQuaternion::from_quaternion(Quaternion::new(
+                f64::from(got.rotation[3]),
+                f64::from(got.rotation[0]),
+                f64::from(got.rotation[1]),
+                f64::from(got.rotation[2]),
+            ));
+            assert!(got_r.angle_to(&r) < 1e-5, "link {link}: {got:?} vs {want}");
+        }
     }
 }

@@ -17,7 +17,8 @@ use crate::es::strategy::ConfigError;
 use crate::es::{EsState, FlatEs, Method, Tally};
 use crate::hrl::shes::Shes;
 use crate::hrl::{
-    Hierarchy, HierarchyAgent, HierarchyEpisode, Policies, PrimitiveObs, Scratch, run_episode,
+    GoalSet, Hierarchy, HierarchyAgent, HierarchyEpisode, Policies, PrimitiveObs, Scratch,
+    run_episode,
 };
 use crate::policy::{Mlp, ObsNorm};
 use crate::sim::scene::Scene;
@@ -30,8 +31,8 @@ pub type EnvFactory = Box<dyn Fn() -> Box<dyn Env> + Send + Sync>;
 pub struct Recording {
     /// Torso (x, y) at reset and after every step.
     pub path: Vec<[f64; 2]>,
-    /// Controller goals: (torso when set, absolute target).
-    pub goals: Vec<([f64; 2], [f64; 2])>,
+    /// The controller's goals.
+    pub goals: Vec<GoalSet>,
 }
 
 /// A method a run can train and then watch.
