@@ -235,6 +235,53 @@ fn render_draws_a_scene_and_names_a_bad_scene_file() {
     assert!(!dir.join("x.svg").exists());
 }
 
+/// The episode JSON a replay page embeds.
+fn replay_data(page: &str) -> serde_json::Value {
+    let start = page.find("application/json\">").unwrap() + 18;
+    let end = start + page[start..].find("</script>").unwrap();
+    serde_json::from_str(&page[start..end]).unwrap()
+}
+
+#[test]
+fn render_writes_a_3d_replay_by_extension() {
+    let dir = temp_dir("render-html");
+    let out = dir.join("ep.html");
+    let result = shes()
+        .args(["render", "--scene", "maze", "--training", "--seed", "4"])
+        .arg("--controls")
+        .arg(data("trot.controls.csv"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let page = std::fs::read_to_string(&out).unwrap();
+    assert!(page.starts_with("<!doctype html>") && page.contains("<canvas"));
+    assert!(!page.contains("http://") && !page.contains("https://"));
+    let episode = replay_data(&page);
+    assert_eq!(episode["format"], "shes-replay");
+    let steps = episode["steps"].as_u64().unwrap();
+    assert_eq!(episode["frames"].as_u64().unwrap(), steps + 1);
+    assert!(episode["walls"].as_array().unwrap().len() > 3, "the maze");
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(stderr.contains(&format!("{steps} steps")), "{stderr}");
+
+    // Another extension is an error that names the choice; nothing written.
+    let result = shes()
+        .args(["render", "--scene", "ant", "--out"])
+        .arg(dir.join("ep.png"))
+        .output()
+        .unwrap();
+    assert!(!result.status.success());
+    let err = String::from_utf8_lossy(&result.stderr);
+    assert!(err.contains("ep.png") && err.contains(".html"), "{err}");
+    assert!(!dir.join("ep.png").exists());
+}
+
 #[test]
 fn bench_env_prints_json() {
     let result = shes()

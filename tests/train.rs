@@ -139,6 +139,20 @@ fn run_folder_holds_config_metrics_checkpoints_and_curve() {
         std::fs::read_to_string(&svg).unwrap().contains("#e08a1e"),
         "goals drawn"
     );
+    // ... and its 3D replay holds them, each with the step it was set.
+    let html = dir.join("ep.html");
+    assert!(
+        shes()
+            .args(["render", "--checkpoint"])
+            .arg(run.join("checkpoints/latest.ckpt"))
+            .arg("--out")
+            .arg(&html)
+            .status()
+            .unwrap()
+            .success()
+    );
+    let page = std::fs::read_to_string(&html).unwrap();
+    assert!(page.contains(r#""goals":[{"from":"#), "goals in the replay");
 }
 
 #[test]
