@@ -522,6 +522,33 @@ fn a_flagrun_walker_seeds_the_shes_primitive() {
         "{err}"
     );
     assert!(!misfit.exists(), "nothing written");
+
+    // A flat run on Flagrun fine-tunes the walker, here under domain
+    // randomisation: seeded at generation 0, then moving on.
+    let tuned = dir.join("tuned");
+    train_ok(
+        &[
+            &["--generations", "1", "--method", "es", "--scene", "flagrun"],
+            TINY,
+            &[
+                "--set",
+                "randomize_contact=0.7",
+                "--set",
+                "randomize_friction=0.3",
+            ],
+            &["--init-primitive", walker_ckpt.to_str().unwrap()],
+        ]
+        .concat(),
+        &tuned,
+    );
+    let start = tuned.join("checkpoints/gen-000000.ckpt");
+    assert_eq!(primitive_theta(&start), states[0].theta);
+    assert_ne!(
+        primitive_theta(&tuned.join("checkpoints/latest.ckpt")),
+        states[0].theta
+    );
+    let config = std::fs::read_to_string(tuned.join("config.toml")).unwrap();
+    assert!(config.contains("randomize_contact = 0.7"), "{config}");
 }
 
 #[test]

@@ -261,8 +261,9 @@ struct TrainArgs {
     /// key=value, repeatable (keys as in RUN/config.toml).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     sets: Vec<String>,
-    /// SHES: start the primitive from this checkpoint's (a Flagrun ES run's
-    /// policy, or a SHES run's primitive), with its observation statistics.
+    /// Start the primitive (SHES) or the policy (flat ES, to fine-tune a
+    /// walker) from this checkpoint's walker (a Flagrun ES run's policy, or
+    /// a SHES run's primitive), with its observation statistics.
     #[arg(long, value_name = "CKPT")]
     init_primitive: Option<PathBuf>,
     /// Generation to train up to (a total; with --resume, the total to

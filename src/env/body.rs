@@ -42,10 +42,17 @@ impl AntBody {
         self.robot.actuators.len()
     }
 
-    /// A fresh world at the scene's start pose (hinges 0); with
+    /// A fresh world at the scene's start pose (hinges 0), its robot and
+    /// physics drawn from `physics.randomize` when that is on; with
     /// `reset_noise`, HIRO's: qpos + U(−0.1, 0.1), qvel + N(0, 0.1).
     pub fn reset(&mut self, start: &Start, rng: &mut Xoshiro256PlusPlus) {
-        self.world = World::with_walls(&self.robot, &self.physics, Base::Free, &self.walls);
+        let randomize = &self.physics.randomize;
+        self.world = if randomize.is_off() {
+            World::with_walls(&self.robot, &self.physics, Base::Free, &self.walls)
+        } else {
+            let (robot, physics) = randomize.draw(rng, &self.robot, &self.physics);
+            World::with_walls(&robot, &physics, Base::Free, &self.walls)
+        };
         let mut qpos = self.robot.reference_qpos();
         qpos[..3].copy_from_slice(&start.position);
         let mut qvel = vec![0.0; self.robot.nv()];

@@ -27,6 +27,7 @@ pub mod walk;
 use std::ops::Range;
 
 use crate::sim::physics::{LinkPose, PhysicsConfig};
+use crate::sim::randomize::Randomization;
 use crate::sim::robot::RobotModel;
 use crate::sim::scene::Scene;
 
@@ -185,9 +186,13 @@ impl Scenario {
         }
     }
 
-    /// The scene's env, wrapped in its episode limit.
+    /// The scene's env, wrapped in its episode limit. Evaluation runs on
+    /// the nominal physics: domain randomisation is for training.
     pub fn env(&self, mode: Mode) -> Box<dyn Env> {
-        let (robot, physics) = (self.robot.clone(), self.physics.clone());
+        let (robot, mut physics) = (self.robot.clone(), self.physics.clone());
+        if mode == Mode::Evaluation {
+            physics.randomize = Randomization::default();
+        }
         match &self.scene {
             Scene::Maze(m) => Box::new(TimeLimit::new(
                 maze::AntMaze::new(m.clone(), robot, physics, mode),

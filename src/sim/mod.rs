@@ -4,9 +4,12 @@
 //! - [`physics`]: that robot on Rapier, stepped and read out in MuJoCo's
 //!   `qpos`/`qvel` conventions;
 //! - [`scene`]: the Ant Maze, Ant Gather and Flagrun layouts, as data;
-//! - [`sensors`]: the Gather food and poison range sensors.
+//! - [`sensors`]: the Gather food and poison range sensors;
+//! - [`randomize`]: domain randomisation, each training episode's physics
+//!   drawn around the nominal one.
 
 pub mod physics;
+pub mod randomize;
 pub mod robot;
 pub mod scene;
 pub mod sensors;

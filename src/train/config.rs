@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::es::EsConfig;
 use crate::hrl::{ControllerKind, GoalEncoding, PrimitiveObs};
 use crate::policy::Init;
+use crate::sim::randomize::Randomization;
 
 /// What is trained.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -40,8 +41,9 @@ pub struct TrainConfig {
     /// walker needs).
     pub primitive_obs: PrimitiveObs,
     /// A checkpoint whose primitive (a Flagrun ES walker, or a SHES run's
-    /// primitive) a new SHES run starts from, with its observation
-    /// statistics (`--init-primitive`).
+    /// primitive) a new run starts from, with its observation statistics
+    /// (`--init-primitive`): SHES seeds its primitive, flat ES its policy
+    /// (to fine-tune a walker).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub init_primitive: Option<String>,
     /// Rollouts per generation.
@@ -82,6 +84,19 @@ pub struct TrainConfig {
     pub eval_episodes: usize,
     /// Generations between checkpoints (the last one is always written).
     pub checkpoint_every: u64,
+    /// Domain randomisation of training episodes (0: off; evaluation is
+    /// always nominal): friction × U(1 ± f), contact stiffness and damping
+    /// each × exp(U(±c)), link masses × U(1 ± m). See `sim::randomize`.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub randomize_friction: f64,
+    #[serde(skip_serializing_if = "is_zero")]
+    pub randomize_contact: f64,
+    #[serde(skip_serializing_if = "is_zero")]
+    pub randomize_mass: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl Default for TrainConfig {
@@ -118,6 +133,9 @@ impl Default for TrainConfig {
             eval_every: 10,
             eval_episodes: 10,
             checkpoint_every: 10,
+            randomize_friction: 0.0,
+            randomize_contact: 0.0,
+            randomize_mass: 0.0,
         }
     }
 }
@@ -128,7 +146,14 @@ const MAX_NOISE_TABLE: usize = 4_000_000_000;
 
 /// Keys without a value by default (absent from a config that does not set
 /// them).
-const OPTIONAL_KEYS: [&str; 3] = ["controller_lr", "primitive_lr", "init_primitive"];
+const OPTIONAL_KEYS: [&str; 6] = [
+    "controller_lr",
+    "primitive_lr",
+    "init_primitive",
+    "randomize_friction",
+    "randomize_contact",
+    "randomize_mass",
+];
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -142,13 +167,26 @@ pub enum ConfigError {
 
 impl TrainConfig {
     /// `scene` with this config's episode length and `robot`, on the
-    /// default physics: what the run's envs are made of.
+    /// default physics with this config's randomisation: what the run's
+    /// envs are made of.
     pub fn scenario(
         &self,
         scene: crate::sim::scene::Scene,
         robot: crate::sim::robot::RobotModel,
     ) -> crate::env::Scenario {
-        crate::env::Scenario::new(scene.with_episode_steps(self.episode_steps), robot)
+        let mut scenario =
+            crate::env::Scenario::new(scene.with_episode_steps(self.episode_steps), robot);
+        scenario.physics.randomize = self.randomization();
+        scenario
+    }
+
+    /// The domain randomisation of training episodes.
+    pub fn randomization(&self) -> Randomization {
+        Randomization {
+            friction: self.randomize_friction,
+            contact: self.randomize_contact,
+            mass: self.randomize_mass,
+        }
     }
 
     /// The ES settings both networks share.
@@ -249,6 +287,12 @@ impl TrainConfig {
         if self.episode_steps == 0 {
             return bad("episode_steps", "must be at least 1");
         }
+        self.randomization()
+            .validate()
+            .map_err(|e| ConfigError::Invalid {
+                key: e.field.replace('.', "_"),
+                message: e.message,
+            })?;
         if self.controller_interval == 0 {
             return bad("controller_interval", "must be at least 1");
         }
@@ -282,9 +326,6 @@ impl TrainConfig {
                     return bad(key, "SHES only (the flat policy learns at lr)");
                 }
             }
-        }
-        if self.method == Method::Es && self.init_primitive.is_some() {
-            return bad("init_primitive", "SHES only");
         }
         if self.eval_episodes == 0 && self.eval_every > 0 {
             return bad("eval_episodes", "must be at least 1 when evaluating");
@@ -372,5 +413,44 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("p.toml") && e.contains("polices"), "{e}");
+    }
+
+    #[test]
+    fn randomisation_is_off_unless_set_and_reaches_training_envs_only() {
+        let mut c = TrainConfig::default();
+        assert!(!c.to_toml().contains("randomize"), "off leaves no key");
+        c.set("randomize_contact=0.7").unwrap();
+        c.set("randomize_friction=0.2").unwrap();
+        assert_eq!(TrainConfig::from_file(&c.to_toml(), "x").unwrap(), c);
+        let robot = crate::sim::robot::RobotModel::ant().unwrap();
+        let scene = crate::sim::scene::Scene::load("flagrun").unwrap();
+        let scenario = c.scenario(scene, robot);
+        assert_eq!(scenario.physics.randomize.contact, 0.7);
+        assert_eq!(scenario.physics.randomize.friction, 0.2);
+
+        // A training episode's physics differs from the nominal one; an
+        // evaluation episode's does not.
+        use crate::env::Mode;
+        let nominal = crate::env::Scenario::new(scenario.scene.clone(), scenario.robot.clone());
+        let run = |s: &crate::env::Scenario, mode: Mode| {
+            let mut env = s.env(mode);
+            env.reset(11);
+            for _ in 0..20 {
+                env.step(&[0.4, -0.6, 0.4, 0.6, -0.4, 0.6, -0.4, -0.6]);
+            }
+            env.torso_pose().0
+        };
+        assert_ne!(
+            run(&scenario, Mode::Training),
+            run(&nominal, Mode::Training)
+        );
+        assert_eq!(
+            run(&scenario, Mode::Evaluation),
+            run(&nominal, Mode::Evaluation)
+        );
+
+        c.randomize_mass = 1.5;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("randomize_mass"), "{e}");
     }
 }

@@ -48,8 +48,9 @@ pub trait Learner: Method + Send {
     ) -> (EpisodeEnd, Tally);
 
     /// Which of its networks a walker (a Flagrun policy or another run's
-    /// primitive) can seed: the primitive, `None` without one.
-    fn primitive(&self) -> Option<usize>;
+    /// primitive) can seed: the hierarchy's primitive, or the flat policy
+    /// (fine-tuning a walker, e.g. under domain randomisation).
+    fn primitive(&self) -> usize;
 
     /// The trained policies of `state` as an [`Actor`] that owns them.
     fn actor(&self, state: &[EsState]) -> Box<dyn Actor>;
@@ -151,8 +152,8 @@ impl Learner for Shes<EnvFactory> {
         (out.end, out.tally)
     }
 
-    fn primitive(&self) -> Option<usize> {
-        Some(1)
+    fn primitive(&self) -> usize {
+        1
     }
 
     fn actor(&self, state: &[EsState]) -> Box<dyn Actor> {
@@ -203,8 +204,8 @@ impl Learner for FlatEs<FlatTask> {
         (end, flat::tally(&end))
     }
 
-    fn primitive(&self) -> Option<usize> {
-        None
+    fn primitive(&self) -> usize {
+        0
     }
 
     fn actor(&self, state: &[EsState]) -> Box<dyn Actor> {

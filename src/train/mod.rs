@@ -112,17 +112,16 @@ pub fn run_robot(dir: &Path, given: Option<&RobotFiles>) -> Result<RobotFiles> {
     Ok(recorded)
 }
 
-/// `state` with its primitive (parameters and observation statistics;
-/// Adam starts afresh) taken from the checkpoint at `path`: a flat ES run's
-/// policy (a Flagrun walker) or a SHES run's primitive.
+/// `state` with its primitive (the flat policy of a flat run; parameters
+/// and observation statistics, Adam starts afresh) taken from the
+/// checkpoint at `path`: a flat ES run's policy (a Flagrun walker) or a
+/// SHES run's primitive.
 fn with_primitive_from(
     learner: &dyn Learner,
     mut state: Vec<EsState>,
     path: &Path,
 ) -> Result<Vec<EsState>> {
-    let Some(primitive) = learner.primitive() else {
-        bail!("init_primitive: only a SHES run has a primitive to seed");
-    };
+    let primitive = learner.primitive();
     let (_, states) = checkpoint::load(path)
         .with_context(|| format!("init_primitive: cannot load {}", path.display()))?;
     let Some(source) = (match states.len() {
