@@ -1,16 +1,25 @@
 #!/usr/bin/env python3
-"""An exported Flagrun walker (`shes export`) in MuJoCo: the sim-to-sim check.
+"""An exported policy (`shes export`) in MuJoCo: the sim-to-sim check.
 
-    python3 tools/mujoco_rollout.py policy.json --flags tests/data/flagrun_flags.csv \
+    python3 tools/mujoco_rollout.py walker.json --flags tests/data/flagrun_flags.csv \
         [--episodes 20] [--integrator euler|rk4] [--urdf robots/ant.urdf --params robots/ant.toml]
+    python3 tools/mujoco_rollout.py gather.json --seed S [--episodes 100] [--integrator ...]
 
 Runs the policy on the MuJoCo model tools/mujoco_model.py builds from the
-same robot files, in the Flagrun task as src/env/flagrun.rs defines it
-(observation [sin θ, cos θ, d/1000, qpos, qvel clamped ±10], a flag every
-25 steps at the torso + the file's next offset, 500 steps, a fall out of
-z ∈ [0.2, 1.0] ends the episode), and prints what `shes eval --json
---flags FILE` prints of the same episodes: goal_reach_rate, mean_progress,
-the per-episode scores (flags reached / flags set) and the falls.
+same robot files, in its task as src/env/ defines it, and prints what
+`shes eval --json` prints of the same episodes.
+
+- Flagrun (a flat walker, 32 observations): [sin θ, cos θ, d/1000, qpos,
+  qvel clamped ±10], a flag every 25 steps at the torso + the file's next
+  offset (`shes eval --flags FILE` runs the same ones), 500 steps, a fall out
+  of z ∈ [0.2, 1.0] ends the episode. Prints goal_reach_rate,
+  mean_progress, the per-episode scores (flags reached / flags set), falls.
+- Gather (a SHES hierarchy or a flat policy, 50 observations): the
+  evaluation episodes of `shes eval --seed S` (their apples and bombs come
+  from the shes package's env for the same seeds, so `pip install
+  ./python` first), the range sensors of scenes/ant_gather.toml (its walls
+  ring the spawn square, so they hide nothing), 500 steps. Prints the
+  score (apples − bombs), score_best (the best running total) and falls.
 
 Tested with mujoco==4.0.1.
 """
@@ -19,6 +28,7 @@ import json
 import math
 import os
 import sys
+import tomllib
 
 import mujoco
 import numpy as np
@@ -51,13 +61,13 @@ def yaw_of(q):
 class MujocoBody:
     """The robot in MuJoCo: reset to the start pose, step 0.1 s, read out."""
 
-    def __init__(self, urdf, params, integrator):
+    def __init__(self, urdf, params, integrator, scene):
         spec, _, _ = build_spec(urdf, params, integrator=integrator)
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         self.name = f"mujoco {mujoco.__version__} {integrator}"
 
-    def reset(self):
+    def reset(self, seed=0):
         mujoco.mj_resetData(self.model, self.data)
         mujoco.mj_forward(self.model, self.data)
 
@@ -73,24 +83,33 @@ class MujocoBody:
 
 
 class ShesBody:
-    """The same robot on shes's physics (the Python package's bare Ant): the
-    harness's own check, which must reproduce `shes eval --flags`."""
+    """The same robot on shes's physics, in the task's own scene (so with
+    its walls, which Rapier's bits depend on): the harness's own check,
+    which must reproduce `shes eval`."""
 
-    def __init__(self, *_):
+    def __init__(self, urdf, params, integrator, scene):
         import shes
 
-        self.env = shes.ShesEnv(scene="ant", episode_steps=10_000)
+        self.env = shes.ShesEnv(scene=scene, episode_steps=10_000)
+        self.robot = slice(*self.env._core.robot_obs)
         self.name = "shes (through this harness)"
+        self.obs_gap = 0.0
 
-    def reset(self):
-        self.obs, self.info = self.env.reset(seed=0)
+    def check(self, obs):
+        """Compares the harness's observation with the shes env's own."""
+        self.obs_gap = max(self.obs_gap, float(np.max(np.abs(obs - self.obs))))
+
+    def reset(self, seed=0):
+        """`seed` places the objects (Gather), so that the env's own
+        observations can check the harness's."""
+        self.obs, self.info = self.env.reset(seed=seed)
 
     def step(self, action):
         self.obs, _, _, _, self.info = self.env.step(action)
 
     def state(self):
         t = self.info["torso"]
-        return t[0], t[1], t[2], self.info["yaw"], self.obs
+        return t[0], t[1], t[2], self.info["yaw"], self.obs[self.robot]
 
 
 def episode(body, policy, offsets):
@@ -135,21 +154,70 @@ def episode(body, policy, offsets):
     return goals_set, goals_reached, progress, fell
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("policy")
-    ap.add_argument("--flags", required=True)
-    ap.add_argument("--episodes", type=int, default=None)
-    ap.add_argument("--integrator", choices=["euler", "rk4"], default="euler")
-    ap.add_argument("--engine", choices=["mujoco", "shes"], default="mujoco",
-                    help="shes: the same harness on shes's physics (needs the shes package), its own check")
-    ap.add_argument("--urdf", default=DEFAULT_URDF)
-    ap.add_argument("--params", default=DEFAULT_PARAMS)
-    a = ap.parse_args()
-    policy = ExportedPolicy(a.policy)
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def wrap_angle(a):
+    """To [−π, π), as src/sim/sensors.rs (rem_euclid is Python's %)."""
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def sense(cfg, origin, yaw, points):
+    """The range sensor bins of src/sim/sensors.rs for one kind of object."""
+    bins, span, reach = cfg["bins"], cfg["span"], cfg["range"]
+    out = np.zeros(bins, dtype=np.float32)
+    width, half, reach2 = span / bins, span / 2, reach * reach
+    for px, py in points:
+        dx, dy = px - origin[0], py - origin[1]
+        d2 = dx * dx + dy * dy
+        if d2 > reach2:
+            continue
+        angle = wrap_angle(math.atan2(dy, dx) - yaw)
+        if angle < -half or angle >= half:
+            continue
+        b = min(int((angle + half) / width), bins - 1)
+        falloff = 1 - d2 / reach2 if cfg["falloff"] == "quadratic" else 1 - math.sqrt(d2) / reach
+        out[b] = max(out[b], np.float32(falloff))
+    return out
+
+
+def gather_episode(body, policy, objects, scene, seed):
+    """One Gather episode (objects from `seed`): (apples − bombs, best
+    running total, fell)."""
+    sensors, catch = scene["sensors"], scene["objects"]["catch_radius"]
+    low, high = scene["termination"]["min_z"], scene["termination"]["max_z"]
+    body.reset(seed)
+    policy.reset()
+    eaten = [False] * len(objects)
+    apples = bombs = best = 0
+    x, y, z, yaw, robot = body.state()
+    for t in range(STEPS):
+        seen = [[(o[0], o[1]) for o, gone in zip(objects, eaten) if o[2] == kind and not gone]
+                for kind in (True, False)]
+        obs = np.concatenate([robot, sense(sensors, (x, y), yaw, seen[0]),
+                              sense(sensors, (x, y), yaw, seen[1]),
+                              [np.float32(t) * np.float32(0.001)]]).astype(np.float32)
+        if hasattr(body, "check"):
+            body.check(obs)
+        body.step(policy.act(obs, [x, y], yaw))
+        x, y, z, yaw, robot = body.state()
+        if not np.isfinite(robot).all():
+            return apples - bombs, best, True
+        for i, (ox, oy, apple, _) in enumerate(objects):
+            if not eaten[i] and math.sqrt((ox - x) ** 2 + (oy - y) ** 2) < catch:
+                eaten[i] = True
+                apples, bombs = apples + apple, bombs + (not apple)
+        best = max(best, apples - bombs)
+        if not (low <= z <= high):
+            return apples - bombs, best, True
+    return apples - bombs, best, False
+
+
+def run_flagrun(body, policy, a):
     if policy.method != "es" or policy.doc["observation_size"] != 32:
-        sys.exit(f"{a.policy}: needs a flat Flagrun walker (method es, 32 observations)")
-    body = (MujocoBody if a.engine == "mujoco" else ShesBody)(a.urdf, a.params, a.integrator)
+        sys.exit(f"{a.policy}: Flagrun needs a flat walker (method es, 32 observations)")
+    if not a.flags:
+        sys.exit("Flagrun needs --flags FILE (the episodes of shes eval --flags FILE)")
     flags = read_flags(a.flags)
     n = a.episodes or len(flags)
     totals = np.zeros(3)
@@ -159,15 +227,72 @@ def main():
         totals += (s, r, p)
         scores.append(r / max(s, 1))
         falls += fell
-    print(json.dumps({
-        "engine": body.name,
+    return {
         "episodes": n,
         "goal_reach_rate": totals[1] / totals[0],
         "mean_progress": totals[2] / totals[0],
         "score": float(np.mean(scores)),
         "scores": scores,
         "terminated": falls,
-    }))
+    }
+
+
+def run_gather(body, policy, a):
+    if policy.doc["observation_size"] != 50:
+        sys.exit(f"{a.policy}: Gather needs a policy of its 50 observations")
+    if a.seed is None:
+        sys.exit("Gather needs --seed S, the seed shes eval --seed S draws its episodes from")
+    import shes
+
+    with open(os.path.join(ROOT, "scenes/ant_gather.toml"), "rb") as f:
+        scene = tomllib.load(f)
+    if scene["sensors"]["occlusion"]:
+        sys.exit("this harness has no wall occlusion; the scene asks for it")
+    source = shes.ShesEnv(scene="gather", evaluation=True)
+    n = a.episodes or 10
+    scores, bests, falls = [], [], 0
+    for e in range(n):
+        seed = shes._core.evaluation_seed(a.seed, e)
+        source.reset(seed=seed)
+        score, best, fell = gather_episode(body, policy, source.objects(), scene, seed)
+        scores.append(float(score))
+        bests.append(float(best))
+        falls += fell
+    return {
+        "episodes": n,
+        "score": float(np.mean(scores)),
+        "score_std": float(np.std(scores)),
+        "score_best": float(np.mean(bests)),
+        "scores": scores,
+        "terminated": falls,
+    }
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("policy")
+    ap.add_argument("--task", choices=["flagrun", "gather"],
+                    help="default: the exported policy's scene")
+    ap.add_argument("--flags", help="Flagrun: the fixed flags (as shes eval --flags)")
+    ap.add_argument("--seed", type=int, help="Gather: the evaluation seed (as shes eval --seed)")
+    ap.add_argument("--episodes", type=int, default=None)
+    ap.add_argument("--integrator", choices=["euler", "rk4"], default="euler")
+    ap.add_argument("--engine", choices=["mujoco", "shes"], default="mujoco",
+                    help="shes: the same harness on shes's physics (needs the shes package), its own check")
+    ap.add_argument("--urdf", default=DEFAULT_URDF)
+    ap.add_argument("--params", default=DEFAULT_PARAMS)
+    a = ap.parse_args()
+    policy = ExportedPolicy(a.policy)
+    task = a.task or os.path.splitext(os.path.basename(policy.doc["scene"]))[0].replace("ant_", "")
+    runs = {"flagrun": run_flagrun, "gather": run_gather}
+    if task not in runs:
+        sys.exit(f"{a.policy}: scene {policy.doc['scene']!r}; give --task flagrun or gather")
+    body = (MujocoBody if a.engine == "mujoco" else ShesBody)(a.urdf, a.params, a.integrator, task)
+    report = {"engine": body.name, "task": task, **runs[task](body, policy, a)}
+    if hasattr(body, "check") and task == "gather":
+        # The task logic's own check: its observations against the env's.
+        report["observation_max_abs_gap"] = body.obs_gap
+    print(json.dumps(report))
 
 
 if __name__ == "__main__":

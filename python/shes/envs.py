@@ -89,6 +89,12 @@ class ShesEnv(gymnasium.Env):
             return self._core.render(self.width, self.height)
         return None
 
+    def objects(self):
+        """Gather's apples and bombs this episode: ``(x, y, is_apple,
+        eaten_at)`` each, ``eaten_at`` the step it was eaten or ``None``;
+        empty in the other scenes."""
+        return self._core.objects()
+
 
 class ShesVectorEnv(VectorEnv):
     """``num_envs`` shes envs stepped together on Rust threads.

@@ -212,6 +212,17 @@ impl Env {
         Ok((obs, reward, terminated, truncated, info_dict(py, &info)?))
     }
 
+    /// Gather's apples and bombs of this episode: `(x, y, is_apple,
+    /// eaten_at)` each, `eaten_at` the step it was eaten or `None`; empty
+    /// in the other scenes.
+    fn objects(&self) -> Vec<(f64, f64, bool, Option<u64>)> {
+        self.env
+            .objects()
+            .iter()
+            .map(|o| (o.position[0], o.position[1], o.apple, o.eaten_at))
+            .collect()
+    }
+
     /// A top-down RGB frame, `height` × `width` × 3 bytes.
     #[pyo3(signature = (width = 480, height = 480))]
     fn render<'py>(

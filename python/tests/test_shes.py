@@ -69,6 +69,17 @@ def test_the_rust_envs_numbers_bit_for_bit(scene):
         np.testing.assert_array_equal(got, np.asarray(want, dtype=np.float32))
 
 
+def test_gather_objects_are_listed_and_marked_when_eaten():
+    env = shes.ShesEnv(scene="gather")
+    env.reset(seed=3)
+    objects = env.objects()
+    assert len(objects) == 16 and sum(o[2] for o in objects) == 8
+    assert all(o[3] is None and max(abs(o[0]), abs(o[1])) <= 10 for o in objects)
+    # (Objects marked eaten: checked in _eval_in_python, on a trained policy.)
+    assert shes.ShesEnv(scene="maze").objects() == []
+    env.close()
+
+
 def _eval_in_python(ckpt, scene, episodes, seed):
     """The evaluation protocol replayed step by step in Python."""
     agent = shes.load_policy(ckpt)
@@ -83,6 +94,9 @@ def _eval_in_python(ckpt, scene, episodes, seed):
                 break
         if scene == "gather":
             scores.append(float(info["apples"] - info["bombs"]))
+            eaten = [o for o in env.objects() if o[3] is not None]
+            assert len(eaten) == info["apples"] + info["bombs"]
+            assert all(1 <= o[3] <= info["t"] for o in eaten)
         else:
             scores.append(info["goals_reached"] / max(info["goals_set"], 1))
             progress += info["goal_progress"]
