@@ -426,3 +426,44 @@ fn eval_with_fixed_flags() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("only a Flagrun"));
 }
+
+/// `shes eval --physics FILE`: the same episodes on other physics; bad
+/// files are errors naming the file and the key.
+#[test]
+fn eval_on_other_physics() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let walker = root.join("docs/runs/flagrun-es-1ep/checkpoints/latest.ckpt");
+    let dir = temp_dir("physics");
+    let eval = |physics: Option<&str>| {
+        let mut command = shes();
+        command
+            .args(["eval", "--json", "--episodes", "2", "--checkpoint"])
+            .arg(&walker);
+        if let Some(text) = physics {
+            let file = dir.join("physics.toml");
+            std::fs::write(&file, text).unwrap();
+            command.arg("--physics").arg(file);
+        }
+        command.output().unwrap()
+    };
+    let progress = |o: &std::process::Output| {
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        v["mean_progress"].as_f64().unwrap()
+    };
+    let nominal = progress(&eval(None));
+    assert_eq!(progress(&eval(Some("# the defaults\n"))), nominal);
+    assert_ne!(progress(&eval(Some("solver_iterations = 4\n"))), nominal);
+    for (text, says) in [
+        ("contact_frequency = -1.0\n", "contact_frequency"),
+        ("solver_iteration = 4\n", "solver_iteration"),
+        ("[randomize]\nmass = 0.1\n", "randomize"),
+    ] {
+        let out = eval(Some(text));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && err.contains(says) && err.contains("physics.toml"),
+            "{text}: {err}"
+        );
+    }
+}

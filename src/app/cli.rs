@@ -148,6 +148,13 @@ struct EvalArgs {
     /// `tools/mujoco_rollout.py` reads too.
     #[arg(long)]
     flags: Option<PathBuf>,
+    /// Evaluate on other physics: a TOML file of physics keys (any subset
+    /// of timestep, frame_skip, gravity, solver_iterations,
+    /// contact_frequency, contact_damping_ratio, friction_creep,
+    /// explicit_coriolis, divergence_speed), to see how a policy fares off
+    /// the physics it was trained on.
+    #[arg(long, value_name = "FILE.toml")]
+    physics: Option<PathBuf>,
     #[command(flatten)]
     robot: RobotArgs,
 }
@@ -688,6 +695,24 @@ pub fn read_flags(path: &Path) -> Result<Vec<Vec<[f64; 2]>>> {
     Ok(episodes)
 }
 
+/// A physics file: [`PhysicsConfig`] keys, validated; errors name the file
+/// and the key.
+fn read_physics(path: &Path) -> Result<PhysicsConfig> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let config: PhysicsConfig = toml::from_str(&text)
+        .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.message()))?;
+    config
+        .validate()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    anyhow::ensure!(
+        config.randomize.is_off(),
+        "{}: randomize: evaluation runs on one physics, not a randomised one",
+        path.display()
+    );
+    Ok(config)
+}
+
 /// `shes eval --json`'s object: the report, the generation, env steps and
 /// scene.
 pub fn eval_json(
@@ -710,9 +735,13 @@ fn eval(args: EvalArgs) -> Result<()> {
         json,
         threads,
         flags,
+        physics,
         robot,
     } = args;
-    let trained = open_checkpoint(&checkpoint, robot.given()?)?;
+    let mut trained = open_checkpoint(&checkpoint, robot.given()?)?;
+    if let Some(path) = physics {
+        trained.world.physics = read_physics(&path)?;
+    }
     let flags = flags.as_deref().map(read_flags).transpose()?;
     let report = evaluate_checkpoint(&trained, episodes, seed, threads, flags.as_deref())?;
     let Trained { world, state, .. } = &trained;

@@ -11,6 +11,9 @@ use serde::{Deserialize, Serialize};
 use crate::sim::physics::{ConfigError, PhysicsConfig};
 use crate::sim::robot::RobotModel;
 
+/// The most solver iterations an episode may draw.
+const MAX_SOLVER_ITERATIONS: usize = 16;
+
 /// How far each episode's physics may stray from the nominal one.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -22,6 +25,12 @@ pub struct Randomization {
     pub contact: f64,
     /// Each link's mass and inertia × U(1 − m, 1 + m); m in [0, 1).
     pub mass: f64,
+    /// Solver iterations drawn uniformly from the nominal count up to this
+    /// (0: off; at most 16). One iteration solves contacts and joint limits
+    /// loosely, and a policy trained only there can lean on it: more
+    /// iterations (or MuJoCo's exact solve) cost the committed Flagrun
+    /// walker 12-22% of its progress.
+    pub solver_iterations: usize,
 }
 
 impl Randomization {
@@ -45,7 +54,17 @@ impl Randomization {
         };
         check("randomize.friction", self.friction, 1.0, false)?;
         check("randomize.contact", self.contact, 3.0, true)?;
-        check("randomize.mass", self.mass, 1.0, false)
+        check("randomize.mass", self.mass, 1.0, false)?;
+        if self.solver_iterations > MAX_SOLVER_ITERATIONS {
+            return Err(ConfigError {
+                field: "randomize.solver_iterations",
+                message: format!(
+                    "must be at most {MAX_SOLVER_ITERATIONS} (0: off), got {}",
+                    self.solver_iterations
+                ),
+            });
+        }
+        Ok(())
     }
 
     /// One episode's robot and physics, drawn from `rng`.
@@ -72,6 +91,10 @@ impl Randomization {
         if self.contact > 0.0 {
             physics.contact_frequency *= rng.random_range(-self.contact..self.contact).exp();
             physics.contact_damping_ratio *= rng.random_range(-self.contact..self.contact).exp();
+        }
+        if self.solver_iterations > physics.solver_iterations {
+            physics.solver_iterations =
+                rng.random_range(physics.solver_iterations..=self.solver_iterations);
         }
         (robot, physics)
     }
@@ -102,8 +125,10 @@ mod tests {
             friction: 0.3,
             contact: 0.7,
             mass: 0.1,
+            solver_iterations: 4,
         };
         let mut frequencies = Vec::new();
+        let mut iterations = [0; 5];
         for _ in 0..200 {
             let (rb, ph) = r.draw(&mut rng, &robot, &physics);
             let f = rb.contact.friction / robot.contact.friction;
@@ -118,7 +143,13 @@ mod tests {
             assert!((-0.7..0.7).contains(&c.ln()), "{c}");
             assert_eq!(ph.validate(), Ok(()));
             frequencies.push(c);
+            iterations[ph.solver_iterations] += 1;
         }
+        assert_eq!(iterations[0], 0);
+        assert!(
+            iterations[1..].iter().all(|&n| n > 20),
+            "1 to 4: {iterations:?}"
+        );
         let (lo, hi) = frequencies
             .iter()
             .fold((f64::MAX, f64::MIN), |(l, h), &c| (l.min(c), h.max(c)));
@@ -148,5 +179,12 @@ mod tests {
             "randomize.contact"
         );
         assert_eq!(bad(Randomization { mass: -0.1, ..d() }), "randomize.mass");
+        assert_eq!(
+            bad(Randomization {
+                solver_iterations: 17,
+                ..d()
+            }),
+            "randomize.solver_iterations"
+        );
     }
 }

@@ -93,6 +93,14 @@ pub struct TrainConfig {
     pub randomize_contact: f64,
     #[serde(skip_serializing_if = "is_zero")]
     pub randomize_mass: f64,
+    /// Each training episode's solver iterations uniform in 1..=this (0:
+    /// off).
+    #[serde(skip_serializing_if = "is_zero_count")]
+    pub randomize_solver_iterations: usize,
+}
+
+fn is_zero_count(n: &usize) -> bool {
+    *n == 0
 }
 
 fn is_zero(x: &f64) -> bool {
@@ -136,6 +144,7 @@ impl Default for TrainConfig {
             randomize_friction: 0.0,
             randomize_contact: 0.0,
             randomize_mass: 0.0,
+            randomize_solver_iterations: 0,
         }
     }
 }
@@ -146,13 +155,14 @@ const MAX_NOISE_TABLE: usize = 4_000_000_000;
 
 /// Keys without a value by default (absent from a config that does not set
 /// them).
-const OPTIONAL_KEYS: [&str; 6] = [
+const OPTIONAL_KEYS: [&str; 7] = [
     "controller_lr",
     "primitive_lr",
     "init_primitive",
     "randomize_friction",
     "randomize_contact",
     "randomize_mass",
+    "randomize_solver_iterations",
 ];
 
 #[derive(Debug, thiserror::Error)]
@@ -186,6 +196,7 @@ impl TrainConfig {
             friction: self.randomize_friction,
             contact: self.randomize_contact,
             mass: self.randomize_mass,
+            solver_iterations: self.randomize_solver_iterations,
         }
     }
 
