@@ -427,6 +427,25 @@ fn eval_with_fixed_flags() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("only a Flagrun"));
 }
 
+/// A reader that goes away (`shes eval | head -c 1`) ends the command
+/// quietly with SIGPIPE's shell status, not a panic.
+#[test]
+fn a_closed_stdout_is_no_panic() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let mut child = shes()
+        .args(["eval", "--json", "--episodes", "2", "--checkpoint"])
+        .arg(root.join("docs/runs/flagrun-es-1ep/checkpoints/latest.ckpt"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(141), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
+
 /// `shes eval --physics FILE`: the same episodes on other physics; bad
 /// files are errors naming the file and the key.
 #[test]

@@ -1,6 +1,7 @@
 //! The `shes` command line: raw arguments (clap) in, one validated
 //! configuration per verb, then the library call.
 
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -16,6 +17,14 @@ use crate::sim::physics::{Base, PhysicsConfig};
 use crate::sim::robot::{RobotFiles, RobotModel};
 use crate::sim::scene::Scene;
 use crate::train::{Learner, Method, Outcome, Run, TrainConfig, learner};
+
+/// `println!` that hands a closed stdout (`shes eval --json | head -c 1`)
+/// back as an error, where `println!` would panic; `main` exits quietly.
+macro_rules! say {
+    ($($arg:tt)*) => {
+        writeln!(std::io::stdout(), $($arg)*)?
+    };
+}
 
 /// The error an interrupted training run returns: `main` exits with its
 /// code, 130 after Ctrl-C (SIGINT), 143 after SIGTERM (as shells report
@@ -746,32 +755,33 @@ fn eval(args: EvalArgs) -> Result<()> {
     let report = evaluate_checkpoint(&trained, episodes, seed, threads, flags.as_deref())?;
     let Trained { world, state, .. } = &trained;
     if json {
-        println!("{}", eval_json(&trained, &report)?);
+        say!("{}", eval_json(&trained, &report)?);
     } else {
         let what = world.score_meaning();
-        println!(
+        say!(
             "{}: generation {}, {:.2} M env steps",
             checkpoint.display(),
             state[0].generation,
             state[0].env_steps as f64 / 1e6
         );
-        println!(
+        say!(
             "  score ({what}) over {episodes} episodes: {:.3} ± {:.3} (std)",
-            report.score, report.score_std
+            report.score,
+            report.score_std
         );
-        println!("  per episode: {:?}", report.scores);
+        say!("  per episode: {:?}", report.scores);
         if let (Some(best), Some(per_episode)) = (report.score_best, &report.scores_best) {
-            println!(
+            say!(
                 "  score as the authors report it (best running total): {best:.3}, per episode {per_episode:?}"
             );
         }
         if let Some(r) = report.goal_reach_rate {
-            println!("  goal-reach rate: {r:.3}");
+            say!("  goal-reach rate: {r:.3}");
         }
         if let Some(p) = report.mean_progress {
-            println!("  mean progress per goal (1 - d_last/d_set): {p:.3}");
+            say!("  mean progress per goal (1 - d_last/d_set): {p:.3}");
         }
-        println!("  episodes ended early (falls): {}", report.terminated);
+        say!("  episodes ended early (falls): {}", report.terminated);
     }
     Ok(())
 }
@@ -961,7 +971,7 @@ fn bench_verb(args: BenchArgs) -> Result<()> {
         bench_rollout(&args, &mut report)?;
     }
     if args.json {
-        println!("{}", serde_json::Value::Object(report));
+        say!("{}", serde_json::Value::Object(report));
     }
     Ok(())
 }
@@ -978,7 +988,7 @@ fn bench_physics(args: &BenchArgs, report: &mut Report) -> Result<()> {
     config.explicit_coriolis = !args.semi_implicit_coriolis;
     let b = bench::physics(&model, &config, runs, steps.max(1))?;
     if !json {
-        println!(
+        say!(
             "physics (bare robot, random controls, 1 thread, {} solver iteration(s), {} Coriolis)",
             b.solver_iterations,
             if b.explicit_coriolis {
@@ -987,7 +997,7 @@ fn bench_physics(args: &BenchArgs, report: &mut Report) -> Result<()> {
                 "semi-implicit"
             }
         );
-        println!(
+        say!(
             "  ours    {:>10.0} env steps/s  (median of {} runs of {} steps)",
             b.physics_env_steps_per_s,
             b.runs_env_steps_per_s.len(),
@@ -995,9 +1005,9 @@ fn bench_physics(args: &BenchArgs, report: &mut Report) -> Result<()> {
         );
         match (b.mujoco_env_steps_per_s, b.ratio_to_mujoco) {
             (Some(m), Some(r)) => {
-                println!("  MuJoCo  {m:>10.0} env steps/s  (ours/MuJoCo = {r:.2})")
+                say!("  MuJoCo  {m:>10.0} env steps/s  (ours/MuJoCo = {r:.2})")
             }
-            _ => println!("  MuJoCo  not measured (python3 -c 'import mujoco' fails)"),
+            _ => say!("  MuJoCo  not measured (python3 -c 'import mujoco' fails)"),
         }
     }
     extend(report, &b)?;
@@ -1015,15 +1025,15 @@ fn bench_env(args: &BenchArgs, report: &mut Report) -> Result<()> {
         steps.clamp(1, 2000),
     );
     if !json {
-        println!("env (random controls, 1 thread, median of {runs} runs)");
-        println!("  bare robot   {:>8.0} env steps/s", b.bare_env_steps_per_s);
-        println!(
+        say!("env (random controls, 1 thread, median of {runs} runs)");
+        say!("  bare robot   {:>8.0} env steps/s", b.bare_env_steps_per_s);
+        say!(
             "  Ant Maze     {:>8.0} env steps/s  (its physics alone {:.0}; scene logic {:.2}% of a step)",
             b.maze_env_steps_per_s,
             b.maze_physics_env_steps_per_s,
             100.0 * b.maze_logic_share
         );
-        println!(
+        say!(
             "  Ant Gather   {:>8.0} env steps/s  (its physics alone {:.0}; scene logic {:.2}% of a step)",
             b.gather_env_steps_per_s,
             b.gather_physics_env_steps_per_s,
@@ -1039,7 +1049,7 @@ fn bench_noise(args: &BenchArgs, report: &mut Report) -> Result<()> {
     let (json, runs) = (args.json, args.runs);
     let b = bench::noise(crate::es::noise::DEFAULT_SIZE, runs.min(3));
     if !json {
-        println!(
+        say!(
             "noise table: {} values built in {:.2} s on {} thread(s) (median of {})",
             b.noise_table_values,
             b.noise_table_build_s,
@@ -1056,7 +1066,7 @@ fn bench_mlp(args: &BenchArgs, report: &mut Report) -> Result<()> {
     let (json, runs) = (args.json, args.runs);
     let b = bench::mlp(runs);
     if !json {
-        println!(
+        say!(
             "mlp forward 30-256-256-8: {:.2} µs (median of {runs} runs of 20,000 calls, 1 thread)",
             b.mlp_forward_us
         );
@@ -1070,9 +1080,12 @@ fn bench_es(args: &BenchArgs, report: &mut Report) -> Result<()> {
     let (json, runs) = (args.json, args.runs);
     let b = bench::es_overhead(runs.max(5));
     if !json {
-        println!(
+        say!(
             "es work items + fold, {} rollouts, {} params: {:.2} ms on {} thread(s) (median)",
-            b.population, b.params, b.es_generation_overhead_ms, b.threads
+            b.population,
+            b.params,
+            b.es_generation_overhead_ms,
+            b.threads
         );
     }
     extend(report, &b)?;
@@ -1084,7 +1097,7 @@ fn bench_rollout(args: &BenchArgs, report: &mut Report) -> Result<()> {
     let (json, runs) = (args.json, args.runs);
     let b = bench::rollout(&args.robot.load()?, runs.min(3))?;
     if !json {
-        println!(
+        say!(
             "SHES rollouts on Ant Gather ({} policies x {} steps a generation): 1 thread {:.0}, 2 threads {:.0} env steps/s ({:.2}x)",
             b.rollout_policies,
             b.rollout_episode_steps,
