@@ -20,6 +20,10 @@ same robot files, in its task as src/env/ defines it, and prints what
   ./python` first), the range sensors of scenes/ant_gather.toml (its walls
   ring the spawn square, so they hide nothing), 500 steps. Prints the
   score (apples − bombs), score_best (the best running total) and falls.
+- Walk (a flat policy of the bare Ant, 29 observations): the fixed start of
+  scenes/ant_open.toml, `--steps` steps (default the scene's 1000), the
+  reward of src/env/walk.rs. Prints the score (the torso's x at the end, as
+  `shes eval`), the return and whether it fell.
 
 Tested with mujoco==4.0.1.
 """
@@ -213,6 +217,44 @@ def gather_episode(body, policy, objects, scene, seed):
     return apples - bombs, best, False
 
 
+def walk_episode(body, policy, scene, steps, limits):
+    """One episode of the bare Ant walking (src/env/walk.rs): (distance
+    along +x, return, fell)."""
+    w, term = scene["reward"], scene["termination"]
+    body.reset()
+    policy.reset()
+    x, y, z, yaw, robot = body.state()
+    total = 0.0
+    for _ in range(steps):
+        action = np.clip(np.asarray(policy.act(robot, [x, y], yaw), dtype=np.float64), -limits, limits)
+        before = x
+        body.step(action)
+        x, y, z, yaw, robot = body.state()
+        if not np.isfinite(robot).all():
+            return x, total, True
+        total += w["forward_weight"] * (x - before) / 0.1 - w["ctrl_cost_weight"] * float(np.sum((action / limits) ** 2))
+        if not (term["min_z"] <= z <= term["max_z"]):
+            return x, total + term["dying_penalty"], True
+        total += w["healthy_reward"]
+    return x, total, False
+
+
+def run_walk(body, policy, a):
+    if policy.doc["observation_size"] != 29:
+        sys.exit(f"{a.policy}: the bare Ant needs a policy of its 29 observations")
+    with open(os.path.join(ROOT, "scenes/ant_open.toml"), "rb") as f:
+        scene = tomllib.load(f)
+    steps = a.steps or scene["episode_steps"]
+    with open(a.params, "rb") as f:
+        params = tomllib.load(f)
+    # Each actuator's torque limit (the control cost's scale), as walk.rs.
+    ranges = [{**params["actuator_defaults"], **act}["ctrl_range"] for act in params["actuators"]]
+    limits = np.asarray([max(abs(lo), abs(hi)) for lo, hi in ranges])
+    # The start is fixed and there is no noise: every episode is the same.
+    x, total, fell = walk_episode(body, policy, scene, steps, limits)
+    return {"episodes": 1, "steps": steps, "score": float(x), "return": total, "terminated": int(fell)}
+
+
 def run_flagrun(body, policy, a):
     if policy.method != "es" or policy.doc["observation_size"] != 32:
         sys.exit(f"{a.policy}: Flagrun needs a flat walker (method es, 32 observations)")
@@ -271,11 +313,12 @@ def run_gather(body, policy, a):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("policy")
-    ap.add_argument("--task", choices=["flagrun", "gather"],
+    ap.add_argument("--task", choices=["flagrun", "gather", "walk"],
                     help="default: the exported policy's scene")
     ap.add_argument("--flags", help="Flagrun: the fixed flags (as shes eval --flags)")
     ap.add_argument("--seed", type=int, help="Gather: the evaluation seed (as shes eval --seed)")
     ap.add_argument("--episodes", type=int, default=None)
+    ap.add_argument("--steps", type=int, help="walk: the episode length (default: the scene's)")
     ap.add_argument("--integrator", choices=["euler", "rk4"], default="euler")
     ap.add_argument("--engine", choices=["mujoco", "shes"], default="mujoco",
                     help="shes: the same harness on shes's physics (needs the shes package), its own check")
@@ -284,10 +327,12 @@ def main():
     a = ap.parse_args()
     policy = ExportedPolicy(a.policy)
     task = a.task or os.path.splitext(os.path.basename(policy.doc["scene"]))[0].replace("ant_", "")
-    runs = {"flagrun": run_flagrun, "gather": run_gather}
+    task = {"open": "walk", "ant": "walk"}.get(task, task)
+    runs = {"flagrun": run_flagrun, "gather": run_gather, "walk": run_walk}
     if task not in runs:
-        sys.exit(f"{a.policy}: scene {policy.doc['scene']!r}; give --task flagrun or gather")
-    body = (MujocoBody if a.engine == "mujoco" else ShesBody)(a.urdf, a.params, a.integrator, task)
+        sys.exit(f"{a.policy}: scene {policy.doc['scene']!r}; give --task flagrun, gather or walk")
+    scene = {"walk": "ant"}.get(task, task)
+    body = (MujocoBody if a.engine == "mujoco" else ShesBody)(a.urdf, a.params, a.integrator, scene)
     report = {"engine": body.name, "task": task, **runs[task](body, policy, a)}
     if hasattr(body, "check") and task == "gather":
         # The task logic's own check: its observations against the env's.
