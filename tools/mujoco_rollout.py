@@ -263,13 +263,17 @@ def run_flagrun(body, policy, a):
     flags = read_flags(a.flags)
     n = a.episodes or len(flags)
     totals = np.zeros(3)
-    scores, falls = [], 0
+    scores, progress, falls = [], [], 0
     for e in range(n):
         s, r, p, fell = episode(body, policy, flags[e % len(flags)])
         totals += (s, r, p)
         scores.append(r / max(s, 1))
+        progress.append([p, s])
         falls += fell
     return {
+        # Per episode: the sum of its flags' progress, and its flags set
+        # (tools/sim_to_sim_gap.py pairs two engines' episodes with them).
+        "progress": progress,
         "episodes": n,
         "goal_reach_rate": totals[1] / totals[0],
         "mean_progress": totals[2] / totals[0],

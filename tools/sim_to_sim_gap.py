@@ -1,0 +1,41 @@
+#!/usr/bin/env python3
+"""The sim-to-sim gap of a Flagrun walker with its uncertainty.
+
+    python3 tools/sim_to_sim_gap.py shes.json mujoco.json [--resamples 10000]
+
+Both files are `tools/mujoco_rollout.py` outputs on the same fixed flags
+(one with `--engine shes`, one in MuJoCo), so episode e is the same flags in
+both. Prints the mean progress per flag in each, their ratio − 1 (the gap),
+and a 95% interval of the gap from a paired bootstrap over the episodes
+(standard library only).
+"""
+import argparse
+import json
+import random
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("reference")
+    ap.add_argument("other")
+    ap.add_argument("--resamples", type=int, default=10_000)
+    a = ap.parse_args()
+    ref, other = (json.load(open(p))["progress"] for p in (a.reference, a.other))
+    if len(ref) != len(other):
+        raise SystemExit("the two files hold different episode counts")
+    pairs = list(zip(ref, other))
+
+    def gap(sample):
+        r = sum(p[0][0] for p in sample) / sum(p[0][1] for p in sample)
+        o = sum(p[1][0] for p in sample) / sum(p[1][1] for p in sample)
+        return r, o, o / r - 1
+
+    r, o, g = gap(pairs)
+    rng = random.Random(0)
+    draws = sorted(gap([rng.choice(pairs) for _ in pairs])[2] for _ in range(a.resamples))
+    lo, hi = draws[int(0.025 * a.resamples)], draws[int(0.975 * a.resamples) - 1]
+    print(json.dumps({"reference_progress": r, "other_progress": o, "gap": g, "gap_95": [lo, hi]}))
+
+
+if __name__ == "__main__":
+    main()
