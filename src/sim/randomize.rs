@@ -13,6 +13,8 @@ use crate::sim::robot::RobotModel;
 
 /// The most solver iterations an episode may draw.
 const MAX_SOLVER_ITERATIONS: usize = 16;
+/// The most substeps per physics step an episode may draw.
+const MAX_SUBSTEPS: usize = 8;
 
 /// How far each episode's physics may stray from the nominal one.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -31,6 +33,10 @@ pub struct Randomization {
     /// iterations (or MuJoCo's exact solve) cost the committed Flagrun
     /// walker 12-22% of its progress.
     pub solver_iterations: usize,
+    /// Each physics step split into k substeps, k uniform in 1..=this (0:
+    /// off; at most 8): timestep / k, frame_skip × k, the same 0.1 s env
+    /// step. Finer stepping also costs the walker progress (13% at k = 2).
+    pub substeps: usize,
 }
 
 impl Randomization {
@@ -55,6 +61,15 @@ impl Randomization {
         check("randomize.friction", self.friction, 1.0, false)?;
         check("randomize.contact", self.contact, 3.0, true)?;
         check("randomize.mass", self.mass, 1.0, false)?;
+        if self.substeps > MAX_SUBSTEPS {
+            return Err(ConfigError {
+                field: "randomize.substeps",
+                message: format!(
+                    "must be at most {MAX_SUBSTEPS} (0: off), got {}",
+                    self.substeps
+                ),
+            });
+        }
         if self.solver_iterations > MAX_SOLVER_ITERATIONS {
             return Err(ConfigError {
                 field: "randomize.solver_iterations",
@@ -96,6 +111,11 @@ impl Randomization {
             physics.solver_iterations =
                 rng.random_range(physics.solver_iterations..=self.solver_iterations);
         }
+        if self.substeps > 1 {
+            let k = rng.random_range(1..=self.substeps);
+            physics.timestep /= k as f64;
+            physics.frame_skip *= k;
+        }
         (robot, physics)
     }
 }
@@ -126,7 +146,9 @@ mod tests {
             contact: 0.7,
             mass: 0.1,
             solver_iterations: 4,
+            substeps: 2,
         };
+        let mut substeps = [0; 3];
         let mut frequencies = Vec::new();
         let mut iterations = [0; 5];
         for _ in 0..200 {
@@ -144,7 +166,11 @@ mod tests {
             assert_eq!(ph.validate(), Ok(()));
             frequencies.push(c);
             iterations[ph.solver_iterations] += 1;
+            substeps[ph.frame_skip / physics.frame_skip] += 1;
+            let env_step = ph.timestep * ph.frame_skip as f64;
+            assert!((env_step - 0.1).abs() < 1e-12, "{env_step}");
         }
+        assert!(substeps[1] > 50 && substeps[2] > 50, "{substeps:?}");
         assert_eq!(iterations[0], 0);
         assert!(
             iterations[1..].iter().all(|&n| n > 20),
@@ -185,6 +211,10 @@ mod tests {
                 ..d()
             }),
             "randomize.solver_iterations"
+        );
+        assert_eq!(
+            bad(Randomization { substeps: 9, ..d() }),
+            "randomize.substeps"
         );
     }
 }

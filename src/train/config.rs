@@ -97,6 +97,10 @@ pub struct TrainConfig {
     /// off).
     #[serde(skip_serializing_if = "is_zero_count")]
     pub randomize_solver_iterations: usize,
+    /// Each training episode's physics steps split into k substeps, k
+    /// uniform in 1..=this (0: off).
+    #[serde(skip_serializing_if = "is_zero_count")]
+    pub randomize_substeps: usize,
 }
 
 fn is_zero_count(n: &usize) -> bool {
@@ -145,6 +149,7 @@ impl Default for TrainConfig {
             randomize_contact: 0.0,
             randomize_mass: 0.0,
             randomize_solver_iterations: 0,
+            randomize_substeps: 0,
         }
     }
 }
@@ -155,7 +160,7 @@ const MAX_NOISE_TABLE: usize = 4_000_000_000;
 
 /// Keys without a value by default (absent from a config that does not set
 /// them).
-const OPTIONAL_KEYS: [&str; 7] = [
+const OPTIONAL_KEYS: [&str; 8] = [
     "controller_lr",
     "primitive_lr",
     "init_primitive",
@@ -163,6 +168,7 @@ const OPTIONAL_KEYS: [&str; 7] = [
     "randomize_contact",
     "randomize_mass",
     "randomize_solver_iterations",
+    "randomize_substeps",
 ];
 
 #[derive(Debug, thiserror::Error)]
@@ -197,6 +203,7 @@ impl TrainConfig {
             contact: self.randomize_contact,
             mass: self.randomize_mass,
             solver_iterations: self.randomize_solver_iterations,
+            substeps: self.randomize_substeps,
         }
     }
 
