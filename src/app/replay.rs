@@ -11,12 +11,9 @@
 //! [`Filmed`] is the env wrapper that records the poses, so any driver of
 //! an env (a trained policy, open-loop controls) can be filmed.
 
-use std::ops::Range;
-
 use serde_json::{Value, json};
 
 use super::render::EpisodeRecord;
-use crate::env::gather::Object;
 use crate::env::{Env, Step};
 use crate::sim::physics::{LinkPose, PhysicsConfig};
 use crate::sim::robot::{RobotModel, Shape};
@@ -116,18 +113,8 @@ impl Filmed {
 }
 
 impl Env for Filmed {
-    fn obs_size(&self) -> usize {
-        self.env.obs_size()
-    }
-    fn action_size(&self) -> usize {
-        self.env.action_size()
-    }
-    fn robot_obs(&self) -> Range<usize> {
-        self.env.robot_obs()
-    }
-    fn obs_bounds(&self) -> Vec<(f32, f32)> {
-        self.env.obs_bounds()
-    }
+    crate::env::forward_env_queries!();
+
     fn reset(&mut self, seed: u64) -> &[f32] {
         self.film.clear();
         self.pending = true;
@@ -139,18 +126,6 @@ impl Env for Filmed {
         self.film.rewards.push(step.reward);
         self.pending = true;
         step
-    }
-    fn torso_pose(&self) -> ([f64; 3], f64) {
-        self.env.torso_pose()
-    }
-    fn push_link_poses(&self, out: &mut Vec<LinkPose>) {
-        self.env.push_link_poses(out);
-    }
-    fn targets(&self) -> Vec<[f64; 2]> {
-        self.env.targets()
-    }
-    fn objects(&self) -> &[Object] {
-        self.env.objects()
     }
 }
 

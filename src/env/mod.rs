@@ -118,19 +118,41 @@ impl<E: Env> TimeLimit<E> {
     }
 }
 
+/// The [`Env`] methods a wrapper (with its inner env in `self.env`) passes
+/// on unchanged: all but `reset` and `step`.
+macro_rules! forward_env_queries {
+    () => {
+        fn obs_size(&self) -> usize {
+            self.env.obs_size()
+        }
+        fn action_size(&self) -> usize {
+            self.env.action_size()
+        }
+        fn robot_obs(&self) -> std::ops::Range<usize> {
+            self.env.robot_obs()
+        }
+        fn obs_bounds(&self) -> Vec<(f32, f32)> {
+            self.env.obs_bounds()
+        }
+        fn torso_pose(&self) -> ([f64; 3], f64) {
+            self.env.torso_pose()
+        }
+        fn push_link_poses(&self, out: &mut Vec<$crate::sim::physics::LinkPose>) {
+            self.env.push_link_poses(out);
+        }
+        fn targets(&self) -> Vec<[f64; 2]> {
+            self.env.targets()
+        }
+        fn objects(&self) -> &[$crate::env::gather::Object] {
+            self.env.objects()
+        }
+    };
+}
+pub(crate) use forward_env_queries;
+
 impl<E: Env> Env for TimeLimit<E> {
-    fn obs_size(&self) -> usize {
-        self.env.obs_size()
-    }
-    fn action_size(&self) -> usize {
-        self.env.action_size()
-    }
-    fn robot_obs(&self) -> Range<usize> {
-        self.env.robot_obs()
-    }
-    fn obs_bounds(&self) -> Vec<(f32, f32)> {
-        self.env.obs_bounds()
-    }
+    forward_env_queries!();
+
     fn reset(&mut self, seed: u64) -> &[f32] {
         self.t = 0;
         self.env.reset(seed)
@@ -141,18 +163,6 @@ impl<E: Env> Env for TimeLimit<E> {
         let mut step = self.env.step(action);
         step.truncated = limit_reached && !step.terminated;
         step
-    }
-    fn torso_pose(&self) -> ([f64; 3], f64) {
-        self.env.torso_pose()
-    }
-    fn push_link_poses(&self, out: &mut Vec<LinkPose>) {
-        self.env.push_link_poses(out);
-    }
-    fn targets(&self) -> Vec<[f64; 2]> {
-        self.env.targets()
-    }
-    fn objects(&self) -> &[gather::Object] {
-        self.env.objects()
     }
 }
 
