@@ -3,10 +3,11 @@
 //! JSON, played by a small hand-written WebGL viewer (`replay.html`).
 //!
 //! Why hand-written WebGL and not a library from npm: the viewer draws
-//! spheres, cylinders and boxes with one light and a planar shadow, which
-//! is about 600 lines; three.js would add 600 kB to every file, and an
-//! embedded copy would have to be kept up to date. The file works offline
-//! and holds no network reference.
+//! spheres, cylinders and boxes with one light and a planar shadow, in
+//! about 500 lines. three.js 0.187 from npm ships its WebGL build as
+//! `three.module.js` + `three.core.js`, 2.1 MB unminified, which every file
+//! would carry and we would have to keep up to date. The file works
+//! offline and holds no network reference.
 //!
 //! [`Filmed`] is the env wrapper that records the poses, so any driver of
 //! an env (a trained policy, open-loop controls) can be filmed.
