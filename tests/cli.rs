@@ -1,6 +1,6 @@
 //! The `shes` binary: its verbs' outputs and its errors on bad input.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn shes() -> Command {
@@ -23,7 +23,7 @@ fn data(name: &str) -> PathBuf {
 
 /// Runs `shes trace --controls CONTROLS --out OUT` expecting it to fail;
 /// returns its stderr.
-fn trace_fails(controls: &std::path::Path, out: &std::path::Path) -> String {
+fn trace_fails(controls: &Path, out: &Path) -> String {
     let result = shes()
         .args(["trace", "--controls"])
         .arg(controls)
@@ -37,7 +37,7 @@ fn trace_fails(controls: &std::path::Path, out: &std::path::Path) -> String {
 
 /// Runs `shes trace` on a committed control file from a committed start
 /// pose and returns the trace file's text.
-fn trace(controls: &str, qpos_file: &str, fixed_base: bool, out: &std::path::Path) -> String {
+fn trace(controls: &str, qpos_file: &str, fixed_base: bool, out: &Path) -> String {
     let q = std::fs::read_to_string(data(qpos_file)).unwrap();
     let mut cmd = shes();
     cmd.args(["trace", "--controls"])
@@ -194,22 +194,28 @@ fn bench_mlp_and_es_print_their_figures() {
     assert_eq!(v["population"], 256);
 }
 
+/// `shes render` of the maze under the trot controls, with `flags`, into
+/// `out`; must succeed. Its stderr.
+fn render_trot(flags: &[&str], out: &Path) -> String {
+    let result = shes()
+        .args(["render", "--scene", "maze"])
+        .args(flags)
+        .arg("--controls")
+        .arg(data("trot.controls.csv"))
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&result.stderr).into_owned();
+    assert!(result.status.success(), "{stderr}");
+    stderr
+}
+
 #[test]
 fn render_draws_a_scene_and_names_a_bad_scene_file() {
     let dir = temp_dir("render");
     let out = dir.join("ep.svg");
-    let result = shes()
-        .args(["render", "--scene", "maze", "--controls"])
-        .arg(data("trot.controls.csv"))
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        result.status.success(),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
+    render_trot(&[], &out);
     let svg = std::fs::read_to_string(&out).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("<polyline") && svg.contains("Ant Maze"));
 
@@ -246,19 +252,7 @@ fn replay_data(page: &str) -> serde_json::Value {
 fn render_writes_a_3d_replay_by_extension() {
     let dir = temp_dir("render-html");
     let out = dir.join("ep.html");
-    let result = shes()
-        .args(["render", "--scene", "maze", "--training", "--seed", "4"])
-        .arg("--controls")
-        .arg(data("trot.controls.csv"))
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        result.status.success(),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
+    let stderr = render_trot(&["--training", "--seed", "4"], &out);
     let page = std::fs::read_to_string(&out).unwrap();
     assert!(page.starts_with("<!doctype html>") && page.contains("<canvas"));
     assert!(!page.contains("http://") && !page.contains("https://"));
@@ -267,7 +261,6 @@ fn render_writes_a_3d_replay_by_extension() {
     let steps = episode["steps"].as_u64().unwrap();
     assert_eq!(episode["frames"].as_u64().unwrap(), steps + 1);
     assert!(episode["walls"].as_array().unwrap().len() > 3, "the maze");
-    let stderr = String::from_utf8_lossy(&result.stderr);
     assert!(stderr.contains(&format!("{steps} steps")), "{stderr}");
 
     // Another extension is an error that names the choice; nothing written.
@@ -378,7 +371,7 @@ fn export_writes_the_shes_policy_schema() {
 fn eval_with_fixed_flags() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let walker = root.join("docs/runs/flagrun-es-1ep/checkpoints/latest.ckpt");
-    let eval = |ckpt: &PathBuf, flags: &std::path::Path, seed: &str| {
+    let eval = |ckpt: &PathBuf, flags: &Path, seed: &str| {
         shes()
             .args([
                 "eval",
