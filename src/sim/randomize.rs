@@ -61,25 +61,22 @@ impl Randomization {
         check("randomize.friction", self.friction, 1.0, false)?;
         check("randomize.contact", self.contact, 3.0, true)?;
         check("randomize.mass", self.mass, 1.0, false)?;
-        if self.substeps > MAX_SUBSTEPS {
-            return Err(ConfigError {
-                field: "randomize.substeps",
-                message: format!(
-                    "must be at most {MAX_SUBSTEPS} (0: off), got {}",
-                    self.substeps
-                ),
-            });
-        }
-        if self.solver_iterations > MAX_SOLVER_ITERATIONS {
-            return Err(ConfigError {
-                field: "randomize.solver_iterations",
-                message: format!(
-                    "must be at most {MAX_SOLVER_ITERATIONS} (0: off), got {}",
-                    self.solver_iterations
-                ),
-            });
-        }
-        Ok(())
+        let at_most = |field: &'static str, n: usize, max: usize| {
+            if n <= max {
+                Ok(())
+            } else {
+                Err(ConfigError {
+                    field,
+                    message: format!("must be at most {max} (0: off), got {n}"),
+                })
+            }
+        };
+        at_most("randomize.substeps", self.substeps, MAX_SUBSTEPS)?;
+        at_most(
+            "randomize.solver_iterations",
+            self.solver_iterations,
+            MAX_SOLVER_ITERATIONS,
+        )
     }
 
     /// One episode's robot and physics, drawn from `rng`.
