@@ -180,8 +180,7 @@ struct CompareArgs {
     /// eval_goal_reach_rate, eval_mean_progress, ...).
     #[arg(long, default_value = "eval_score")]
     metric: String,
-    /// Output file: .svg draws the episode top-down, .html writes a
-    /// self-contained 3D replay (open it in a browser; works offline).
+    /// Output SVG file.
     #[arg(long)]
     out: PathBuf,
 }
