@@ -1,4 +1,5 @@
-//! Writing files so that a crash never leaves half of one.
+//! Writing files so that a crash never leaves half of one, and reading
+//! them with an error that names the file.
 
 use std::io::Write;
 use std::path::Path;
@@ -35,6 +36,12 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     Ok(())
 }
 
+/// The text of `path`; the error names the file.
+pub fn read_text(path: &Path) -> anyhow::Result<String> {
+    use anyhow::Context;
+    std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -53,7 +60,7 @@ mod tests {
         assert!(write_atomically(&path, b"generation 4").is_err());
         assert_eq!(std::fs::read(&path).unwrap(), b"generation 3");
         let states: Vec<&crate::es::EsState> = Vec::new();
-        let err = crate::es::checkpoint::save(&path, "", &states).unwrap_err();
+        let err = crate::es::checkpoint::save(&path, "", None, &states).unwrap_err();
         assert!(err.to_string().contains("latest.ckpt"), "{err}");
         assert_eq!(std::fs::read(&path).unwrap(), b"generation 3");
         std::fs::remove_dir_all(&dir).unwrap();

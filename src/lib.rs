@@ -18,14 +18,15 @@
 //! - [`cluster`]: training over MPI ranks (the `mpi` feature);
 //! - [`app`]: the `shes` command and what only it uses: throughput
 //!   benchmarks, episode pictures, open-loop traces;
-//! - [`rng`], [`fsutil`]: seeded random streams and atomic file writes,
-//!   which every layer may use.
+//! - [`rng`], [`fsutil`], [`hash`]: seeded random streams, atomic file
+//!   writes and the one hash of exact bits, which every layer may use.
 
 pub mod app;
 pub mod cluster;
 pub mod env;
 pub mod es;
 pub mod fsutil;
+pub mod hash;
 pub mod hrl;
 pub mod policy;
 pub mod rng;

@@ -326,7 +326,7 @@ fn export_writes_the_shes_policy_schema() {
     );
     assert_eq!(doc["method"], "shes");
     assert_eq!(doc["hierarchy"]["interval"], 25);
-    let (_, states) = shes::es::checkpoint::load(&ckpt).unwrap();
+    let states = shes::es::checkpoint::load(&ckpt).unwrap().states;
     for (net, state) in doc["networks"].as_array().unwrap().iter().zip(&states) {
         let mut flat = Vec::new();
         for layer in net["layers"].as_array().unwrap() {

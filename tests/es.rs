@@ -149,7 +149,7 @@ fn resume_continues_bit_identically() {
     let noise = method.strategy.noise_table();
     let mut state = run(&task, &config, 2, 2);
     let path = temp_path("resume");
-    checkpoint::save(&path, &toml::to_string(&config).unwrap(), &[&state]).unwrap();
+    checkpoint::save(&path, &toml::to_string(&config).unwrap(), None, &[&state]).unwrap();
     let (config2, loaded) = checkpoint::load_es(&path, &task).unwrap();
     assert_eq!(config2, config);
     assert!(loaded == state);
@@ -161,9 +161,31 @@ fn resume_continues_bit_identically() {
     // Same state, same bytes.
     let c = toml::to_string(&config).unwrap();
     assert_eq!(
-        checkpoint::encode(&c, &[&state]),
-        checkpoint::encode(&c, &[&straight])
+        checkpoint::encode(&c, None, &[&state]),
+        checkpoint::encode(&c, None, &[&straight])
     );
+}
+
+/// Version 2 records the bits fingerprint; version 1 files (no
+/// fingerprint) still read.
+#[test]
+fn checkpoints_record_the_bits_and_old_ones_still_read() {
+    let task = CartPole::new(&[16], 50);
+    let config = small_config();
+    let state = run(&task, &config, 1, 1);
+    let c = toml::to_string(&config).unwrap();
+    let bits = shes::hash::Fingerprint(0x0123_4567_89ab_cdef);
+    let read = checkpoint::decode(&checkpoint::encode(&c, Some(bits), &[&state]), "x").unwrap();
+    assert_eq!((read.bits, read.config.as_str()), (Some(bits), c.as_str()));
+    assert!(read.states == vec![state.clone()]);
+    // A version-1 file: no marker after the version, the checksum over the rest.
+    let v2 = checkpoint::encode(&c, None, &[&state]);
+    let mut v1 = [&v2[..8], &1u32.to_le_bytes(), &v2[16..v2.len() - 8]].concat();
+    let sum = shes::hash::fnv1a(&v1);
+    v1.extend_from_slice(&sum.to_le_bytes());
+    let old = checkpoint::decode(&v1, "old.ckpt").unwrap();
+    assert_eq!(old.bits, None);
+    assert!(old.states == vec![state]);
 }
 
 #[test]
@@ -172,20 +194,24 @@ fn bad_checkpoints_give_clear_errors() {
     let config = small_config();
     let state = run(&task, &config, 1, 1);
     let c = toml::to_string(&config).unwrap();
-    let good = checkpoint::encode(&c, &[&state]);
+    let good = checkpoint::encode(&c, None, &[&state]);
     let decode = |b: &[u8]| checkpoint::decode(b, "x.ckpt").unwrap_err();
 
     assert!(matches!(
         decode(b"hello"),
         CheckpointError::NotACheckpoint { .. }
     ));
-    let mut v2 = good.clone();
-    v2[8] = 2;
-    let e = decode(&v2);
+    let mut v9 = good.clone();
+    v9[8] = 9;
+    let e = decode(&v9);
     assert!(
-        matches!(e, CheckpointError::Version { found: 2, .. }),
+        matches!(e, CheckpointError::Version { found: 9, .. }),
         "{e}"
     );
+    let mut marker = good.clone();
+    marker[12] = 2;
+    let e = decode(&marker);
+    assert!(e.to_string().contains("bits fingerprint"), "{e}");
     for cut in [12, good.len() / 2, good.len() - 1] {
         let e = decode(&good[..cut]);
         assert!(
@@ -204,7 +230,7 @@ fn bad_checkpoints_give_clear_errors() {
 
     // A checkpoint of another task: wrong parameter count.
     let path = temp_path("mismatch");
-    checkpoint::save(&path, &c, &[&state]).unwrap();
+    checkpoint::save(&path, &c, None, &[&state]).unwrap();
     let other = CartPole::new(&[8], 50);
     let e = checkpoint::load_es(&path, &other).unwrap_err().to_string();
     assert!(e.contains("theta") && e.contains("parameters"), "{e}");
@@ -223,7 +249,7 @@ fn an_interrupted_save_keeps_the_last_good_checkpoint() {
     let state = start(&task, &config);
     let path = temp_path("atomic");
     let c = toml::to_string(&config).unwrap();
-    checkpoint::save(&path, &c, &[&state]).unwrap();
+    checkpoint::save(&path, &c, None, &[&state]).unwrap();
     let before = std::fs::read(&path).unwrap();
     // What a kill mid-write leaves behind: half a temporary file.
     let stray = path.with_file_name(format!(".latest.ckpt.tmp{}", std::process::id()));
@@ -232,13 +258,14 @@ fn an_interrupted_save_keeps_the_last_good_checkpoint() {
     assert!(checkpoint::load_es(&path, &task).is_ok());
     let mut later = state.clone();
     later.generation = 9;
-    checkpoint::save(&path, &c, &[&later]).unwrap();
+    checkpoint::save(&path, &c, None, &[&later]).unwrap();
     assert_eq!(checkpoint::load_es(&path, &task).unwrap().1.generation, 9);
     // A save that cannot even create its temporary file changes nothing.
     assert!(
         checkpoint::save(
             &path.with_file_name("no-such-folder").join("x.ckpt"),
             &c,
+            None,
             &[&state]
         )
         .is_err()

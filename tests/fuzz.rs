@@ -201,7 +201,7 @@ fn checkpoints() {
     quiet_panics();
     let config = TrainConfig::default().to_toml();
     let state = shes::es::EsState::from_params(vec![0.5; 300], 7);
-    let bytes = shes::es::checkpoint::encode(&config, &[&state, &state]);
+    let bytes = shes::es::checkpoint::encode(&config, None, &[&state, &state]);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
     let (mut errors, mut valid) = (0, 0);
     for k in 0..300 {

@@ -421,7 +421,7 @@ fn the_onehot_controller_and_vector_encoding_train() {
 /// The primitive's parameters in a checkpoint (the flat policy's, if it
 /// holds one network).
 fn primitive_theta(ckpt: &Path) -> Vec<f32> {
-    let (_, states) = shes::es::checkpoint::load(ckpt).unwrap();
+    let states = shes::es::checkpoint::load(ckpt).unwrap().states;
     states.last().unwrap().theta.clone()
 }
 
@@ -438,7 +438,7 @@ fn a_flagrun_walker_seeds_the_shes_primitive() {
         &walker,
     );
     let walker_ckpt = walker.join("checkpoints/latest.ckpt");
-    let (_, states) = shes::es::checkpoint::load(&walker_ckpt).unwrap();
+    let states = shes::es::checkpoint::load(&walker_ckpt).unwrap().states;
     assert_eq!(states[0].obs.dim(), 32, "Flagrun's inputs");
 
     // Seeded and frozen: the primitive stays the walker's, statistics too.
@@ -467,10 +467,12 @@ fn a_flagrun_walker_seeds_the_shes_primitive() {
         states[0].theta,
         "seeded at generation 0"
     );
-    let (_, end) = shes::es::checkpoint::load(&frozen.join("checkpoints/latest.ckpt")).unwrap();
+    let end = shes::es::checkpoint::load(&frozen.join("checkpoints/latest.ckpt"))
+        .unwrap()
+        .states;
     assert_eq!(end[1].theta, states[0].theta, "primitive_lr = 0 freezes it");
     assert_eq!(end[1].obs, states[0].obs, "and its statistics");
-    let (_, begun) = shes::es::checkpoint::load(&start).unwrap();
+    let begun = shes::es::checkpoint::load(&start).unwrap().states;
     assert_ne!(end[0].theta, begun[0].theta, "the controller learns");
 
     // Seeded and co-evolved: the primitive moves on from the walker.
@@ -720,22 +722,22 @@ fn file_hash(path: &Path) -> u64 {
 fn checkpoints_match_golden_hashes() {
     let dir = temp_dir("golden");
     let cases: [(&str, &[&str], u64); 5] = [
-        ("shes-maze", &["--scene", "maze"], 0xa55e_d74a_73b0_356e),
-        ("shes-gather", &["--scene", "gather"], 0xc65a_e773_80f9_2674),
+        ("shes-maze", &["--scene", "maze"], 0xe41f_9647_df2a_3201),
+        ("shes-gather", &["--scene", "gather"], 0x5a4b_d3e0_af16_c911),
         (
             "shes-gather-onehot",
             &["--scene", "gather", "--set", "controller=\"onehot\""],
-            0xd34c_59a5_2cf9_c5f5,
+            0xc008_e3cc_b884_d3c6,
         ),
         (
             "es-maze",
             &["--scene", "maze", "--method", "es"],
-            0xdf3f_34b6_8a92_2b9f,
+            0xbc87_c614_054b_657d,
         ),
         (
             "es-flagrun",
             &["--scene", "flagrun", "--method", "es"],
-            0x3427_f3fb_8e7a_83c4,
+            0xccb1_7f16_b090_134f,
         ),
     ];
     let mut moved = Vec::new();
@@ -761,4 +763,201 @@ fn mpi_without_the_feature_says_how_to_build_it() {
     assert!(!out.status.success());
     assert!(err.contains("--features mpi"), "{err}");
     assert!(!run.exists());
+}
+
+/// `shes train` with the bits fingerprint faked to `fingerprint`.
+fn train_on_bits(args: &[&str], fingerprint: &str) -> std::process::Output {
+    shes()
+        .arg("train")
+        .args(args)
+        .env("SHES_BITS_FINGERPRINT", fingerprint)
+        .output()
+        .unwrap()
+}
+
+/// A run records the bits it trains on; a resume on other bits is refused
+/// (nothing written) unless `--accept-new-bits`, which records the switch;
+/// `eval` of such a checkpoint warns and goes on.
+#[test]
+fn a_resume_on_other_bits_is_refused_unless_accepted() {
+    let dir = temp_dir("bits");
+    let run = dir.join("run");
+    let (a, b) = ("00000000000000aa", "00000000000000bb");
+    let made = train_on_bits(
+        &[
+            &["--generations", "1", "--scene", "maze", "--out"],
+            &[run.to_str().unwrap()][..],
+            TINY,
+        ]
+        .concat(),
+        a,
+    );
+    assert!(
+        made.status.success(),
+        "{}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    let provenance = || std::fs::read_to_string(run.join("provenance.toml")).unwrap();
+    let first = provenance();
+    assert!(
+        first.contains(&format!("bits_fingerprint = \"{a}\"")),
+        "{first}"
+    );
+    assert!(
+        first.contains("shes_version") && first.contains("created"),
+        "{first}"
+    );
+    let ckpt = run.join("checkpoints/latest.ckpt");
+    assert_eq!(
+        shes::es::checkpoint::load(&ckpt)
+            .unwrap()
+            .bits
+            .unwrap()
+            .to_string(),
+        a
+    );
+
+    let resume = |extra: &[&str], bits: &str| {
+        train_on_bits(
+            &[
+                &["--resume", run.to_str().unwrap(), "--generations", "2"],
+                extra,
+            ]
+            .concat(),
+            bits,
+        )
+    };
+    let before = std::fs::read(&ckpt).unwrap();
+    let refused = resume(&[], b);
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success(), "{err}");
+    assert!(
+        err.contains(a) && err.contains(b) && err.contains("--accept-new-bits"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(std::fs::read(&ckpt).unwrap(), before);
+    assert_eq!(provenance(), first);
+    assert_eq!(metrics(&run).len(), 1);
+
+    let accepted = resume(&["--accept-new-bits"], b);
+    assert!(
+        accepted.status.success(),
+        "{}",
+        String::from_utf8_lossy(&accepted.stderr)
+    );
+    let after = provenance();
+    assert!(
+        after.contains(&format!("bits_fingerprint = \"{b}\"")),
+        "{after}"
+    );
+    assert!(
+        after.contains("[[bits_switch]]") && after.contains("generation = 1"),
+        "{after}"
+    );
+    let lines = metrics(&run);
+    assert_eq!(lines.len(), 2);
+    assert_eq!(lines[1]["bits_switch"]["from"], a);
+    assert_eq!(lines[1]["bits_switch"]["to"], b);
+    assert_eq!(lines[1]["bits_switch"]["generation"], 1);
+    assert!(lines[0].get("bits_switch").is_none());
+    assert_eq!(
+        shes::es::checkpoint::load(&ckpt)
+            .unwrap()
+            .bits
+            .unwrap()
+            .to_string(),
+        b
+    );
+    // Now on b, it resumes on b without a word.
+    let again = resume(&[], b);
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+
+    // eval on bits a: a warning, and the numbers all the same.
+    let out = shes()
+        .args(["eval", "--json", "--episodes", "1", "--checkpoint"])
+        .arg(&ckpt)
+        .env("SHES_BITS_FINGERPRINT", a)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success() && err.contains("warning") && err.contains(b),
+        "{err}"
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        (
+            v["bits_fingerprint"].as_str(),
+            v["checkpoint_bits_fingerprint"].as_str()
+        ),
+        (Some(a), Some(b))
+    );
+
+    // A malformed override is an error naming the variable.
+    let bad = resume(&[], "xyz");
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        !bad.status.success() && err.contains("SHES_BITS_FINGERPRINT"),
+        "{err}"
+    );
+    // --accept-new-bits means nothing without --resume.
+    let lone = train(&[&["--accept-new-bits"], TINY].concat(), &dir.join("lone"));
+    assert!(!lone.status.success() && !dir.join("lone").exists());
+}
+
+/// A run from before runs recorded their bits (no provenance.toml, a
+/// version-1 checkpoint) resumes with a note and is recorded from then on;
+/// its checkpoint evaluates with a note.
+#[test]
+fn a_run_without_a_fingerprint_resumes_and_evaluates_with_a_note() {
+    let dir = temp_dir("old-bits");
+    let run = dir.join("run");
+    train_ok(
+        &[&["--generations", "1", "--scene", "maze"], TINY].concat(),
+        &run,
+    );
+    // Make it old: no provenance.toml, latest.ckpt in format version 1.
+    std::fs::remove_file(run.join("provenance.toml")).unwrap();
+    let ckpt = run.join("checkpoints/latest.ckpt");
+    let v2 = std::fs::read(&ckpt).unwrap();
+    let mut v1 = [&v2[..8], &1u32.to_le_bytes(), &v2[24..v2.len() - 8]].concat();
+    let sum = shes::hash::fnv1a(&v1);
+    v1.extend_from_slice(&sum.to_le_bytes());
+    std::fs::write(&ckpt, &v1).unwrap();
+    assert_eq!(shes::es::checkpoint::load(&ckpt).unwrap().bits, None);
+
+    let out = shes()
+        .args(["eval", "--json", "--episodes", "1", "--checkpoint"])
+        .arg(&ckpt)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success() && err.contains("no bits fingerprint"),
+        "{err}"
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["checkpoint_bits_fingerprint"].is_null() && v["bits_fingerprint"].is_string());
+
+    let resumed = shes()
+        .args(["train", "--generations", "2", "--resume"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&resumed.stderr);
+    assert!(
+        resumed.status.success() && err.contains("no bits fingerprint"),
+        "{err}"
+    );
+    let p = std::fs::read_to_string(run.join("provenance.toml")).unwrap();
+    assert!(
+        p.contains("unfingerprinted_until_generation = 1") && p.contains("bits_fingerprint"),
+        "{p}"
+    );
+    assert!(shes::es::checkpoint::load(&ckpt).unwrap().bits.is_some());
 }

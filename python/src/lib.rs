@@ -427,6 +427,7 @@ impl Policy {
             world,
             learner,
             state,
+            ..
         } = cli::open_checkpoint(&path, robot).map_err(value_error)?;
         let probe = world.env(Mode::Evaluation);
         Ok(Policy {

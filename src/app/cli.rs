@@ -12,11 +12,12 @@ use clap::{Parser, Subcommand};
 use super::{bench, render, replay, trace};
 use crate::env::{Mode, Scenario};
 use crate::es::{EsState, checkpoint};
+use crate::hash::Fingerprint;
 use crate::hrl::ControllerKind;
 use crate::sim::physics::{Base, PhysicsConfig};
 use crate::sim::robot::{RobotFiles, RobotModel};
 use crate::sim::scene::Scene;
-use crate::train::{Learner, Method, Outcome, Run, TrainConfig, learner};
+use crate::train::{Learner, Method, NewBits, Outcome, Run, TrainConfig, learner};
 
 /// `println!` that hands a closed stdout (`shes eval --json | head -c 1`)
 /// back as an error, where `println!` would panic; `main` exits quietly.
@@ -298,6 +299,11 @@ struct TrainArgs {
     /// Continue the run in this folder (its saved config).
     #[arg(long)]
     resume: Option<PathBuf>,
+    /// With --resume: go on even if this build's bits fingerprint differs
+    /// from the run's (its physics or arithmetic changed); the switch is
+    /// recorded in RUN/provenance.toml and metrics.jsonl.
+    #[arg(long, requires = "resume")]
+    accept_new_bits: bool,
     /// No progress output.
     #[arg(long)]
     quiet: bool,
@@ -362,12 +368,40 @@ pub struct Trained {
     pub world: Scenario,
     pub learner: Box<dyn Learner>,
     pub state: Vec<EsState>,
+    /// The bits it was trained on (`None`: a checkpoint from before
+    /// checkpoints recorded them).
+    pub bits: Option<Fingerprint>,
+}
+
+impl Trained {
+    /// A warning when this build's bits are not the checkpoint's: what it
+    /// does here is not quite what it did in training.
+    pub fn bits_warning(&self, path: &Path) -> Result<Option<String>> {
+        let now = crate::train::bits::current()?;
+        Ok(match self.bits {
+            Some(b) if b == now => None,
+            Some(b) => Some(format!(
+                "warning: {} was trained on bits {b}, this build computes {now} (its physics or \
+                 arithmetic differ): results may differ from training's",
+                path.display()
+            )),
+            None => Some(format!(
+                "note: {} records no bits fingerprint (written before checkpoints recorded one); \
+                 this build computes {now}",
+                path.display()
+            )),
+        })
+    }
 }
 
 /// A checkpoint with what it needs: its config (from the checkpoint), its
 /// scene (the run folder's scene.toml beside `checkpoints/`, else the config's).
 pub fn open_checkpoint(path: &Path, robot: Option<RobotFiles>) -> Result<Trained> {
-    let (config_text, states) = checkpoint::load(path)?;
+    let checkpoint::Checkpoint {
+        config: config_text,
+        bits,
+        states,
+    } = checkpoint::load(path)?;
     let config = TrainConfig::from_file(&config_text, &format!("{} (its config)", path.display()))?;
     config.validate()?;
     // A checkpoint in a run folder's checkpoints/ uses the run's scene and
@@ -394,6 +428,7 @@ pub fn open_checkpoint(path: &Path, robot: Option<RobotFiles>) -> Result<Trained
         world,
         learner,
         state,
+        bits,
     })
 }
 
@@ -508,6 +543,7 @@ fn open_or_create(args: TrainArgs, cancel: &Arc<AtomicBool>) -> Result<Run> {
         seed,
         out,
         resume,
+        accept_new_bits,
         robot,
         ..
     } = args;
@@ -528,11 +564,15 @@ fn open_or_create(args: TrainArgs, cancel: &Arc<AtomicBool>) -> Result<Run> {
         .collect();
         if !changed.is_empty() {
             bail!(
-                "--resume continues a run with its saved config: {} cannot be given with it (only --generations, --threads, --quiet, --mpi)",
+                "--resume continues a run with its saved config: {} cannot be given with it (only --generations, --threads, --quiet, --mpi, --accept-new-bits)",
                 changed.join(", ")
             );
         }
-        return Run::open(&dir, robot.as_ref(), cancel.clone());
+        let new_bits = match accept_new_bits {
+            true => NewBits::Accept,
+            false => NewBits::Refuse,
+        };
+        return Run::open(&dir, robot.as_ref(), cancel.clone(), new_bits);
     }
     let mut config = match &config_file {
         Some(path) => {
@@ -574,6 +614,9 @@ fn open_or_create(args: TrainArgs, cancel: &Arc<AtomicBool>) -> Result<Run> {
 fn announce(run: &Run, threads: usize, ranks: Option<usize>, quiet: bool) {
     if quiet {
         return;
+    }
+    if let Some(notice) = &run.notice {
+        eprintln!("{notice}");
     }
     let c = &run.config;
     let threads = render::plural(threads, "thread");
@@ -651,6 +694,7 @@ pub fn evaluate_checkpoint(
         world,
         learner,
         state,
+        ..
     } = trained;
     Ok(pool(threads)?.install(|| {
         learner::evaluate(
@@ -721,8 +765,10 @@ fn read_physics(path: &Path) -> Result<PhysicsConfig> {
     Ok(config)
 }
 
-/// `shes eval --json`'s object: the report, the generation, env steps and
-/// scene.
+/// `shes eval --json`'s object: the report, the generation, env steps,
+/// scene, the bits it was evaluated on (`bits_fingerprint`) and those the
+/// checkpoint was trained on (`checkpoint_bits_fingerprint`, null if it
+/// records none).
 pub fn eval_json(
     trained: &Trained,
     report: &crate::train::EvalReport,
@@ -731,6 +777,8 @@ pub fn eval_json(
     v["generation"] = trained.state[0].generation.into();
     v["env_steps"] = trained.state[0].env_steps.into();
     v["scene"] = trained.config.scene.clone().into();
+    v["bits_fingerprint"] = crate::train::bits::current()?.to_string().into();
+    v["checkpoint_bits_fingerprint"] = serde_json::to_value(trained.bits)?;
     Ok(v)
 }
 
@@ -747,6 +795,9 @@ fn eval(args: EvalArgs) -> Result<()> {
         robot,
     } = args;
     let mut trained = open_checkpoint(&checkpoint, robot.given()?)?;
+    if let Some(warning) = trained.bits_warning(&checkpoint)? {
+        eprintln!("{warning}");
+    }
     if let Some(path) = physics {
         trained.world.physics = read_physics(&path)?;
     }
@@ -900,6 +951,7 @@ fn render_episode(args: RenderArgs) -> Result<()> {
                 mut world,
                 mut learner,
                 mut state,
+                ..
             } = open_checkpoint(&path, robot.given()?)?;
             if let Some(s) = scene {
                 // Another scene: its networks must fit the checkpoint's.
@@ -1010,6 +1062,15 @@ fn bench_physics(args: &BenchArgs, report: &mut Report) -> Result<()> {
         }
     }
     extend(report, &b)?;
+    // What the bits fingerprint costs each process, and its value here.
+    let start = std::time::Instant::now();
+    let bits = crate::train::bits::compute();
+    let ms = start.elapsed().as_secs_f64() * 1e3;
+    if !json {
+        say!("  bits fingerprint {bits} (computed in {ms:.1} ms)");
+    }
+    report.insert("bits_fingerprint".into(), bits.to_string().into());
+    report.insert("bits_fingerprint_ms".into(), ms.into());
     Ok(())
 }
 

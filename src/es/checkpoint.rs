@@ -1,12 +1,15 @@
 //! Checkpoints: the resolved config plus the whole state, in a compact
 //! binary format, written atomically.
 //!
-//! Layout (little-endian): magic `SHESCKPT`, format version (u32), then
+//! Layout (little-endian): magic `SHESCKPT`, format version (u32), from
+//! version 2 the bits fingerprint of the build that wrote it (u32 1 and the
+//! u64, or u32 0 for none; version 1 files have none), then
 //! length-prefixed sections: the config as TOML text, θ, Adam's m and v
 //! (f32 arrays), Adam's t, the observation sums, sums of squares (f64 arrays)
 //! and count, generation, env steps, failed rollouts (u64), and last an
 //! FNV-1a 64 checksum of everything before it. The bytes depend only on the
-//! config and the state, never on the clock or the thread count.
+//! config, the state and the build's bits, never on the clock or the thread
+//! count.
 //!
 //! Writing goes to a temporary file beside the target, fsynced, then renamed
 //! over it ([`crate::fsutil`]): a kill at any moment leaves either the old or
@@ -16,11 +19,24 @@ use std::path::Path;
 
 use super::adam::AdamState;
 use super::strategy::EsState;
+use crate::hash::{Fingerprint, fnv1a};
 use crate::policy::ObsStats;
 
 const MAGIC: &[u8; 8] = b"SHESCKPT";
-/// Bump on any change of layout.
-pub const VERSION: u32 = 1;
+/// Bump on any change of layout (1: no bits fingerprint; still read).
+pub const VERSION: u32 = 2;
+
+/// A decoded checkpoint.
+#[derive(Debug)]
+pub struct Checkpoint {
+    /// The resolved config, as TOML text.
+    pub config: String,
+    /// The bits fingerprint of the build that wrote it (`None` for a
+    /// version-1 file, written before checkpoints recorded one).
+    pub bits: Option<Fingerprint>,
+    /// One state per co-evolved policy.
+    pub states: Vec<EsState>,
+}
 
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
@@ -28,7 +44,7 @@ pub enum CheckpointError {
     Io { path: String, cause: std::io::Error },
     #[error("{path}: not a shes checkpoint (bad magic bytes)")]
     NotACheckpoint { path: String },
-    #[error("{path}: checkpoint format version {found}, this build reads version {VERSION}")]
+    #[error("{path}: checkpoint format version {found}, this build reads versions 1 to {VERSION}")]
     Version { path: String, found: u32 },
     #[error("{path}: truncated while reading {field}")]
     Truncated { path: String, field: &'static str },
@@ -40,16 +56,6 @@ pub enum CheckpointError {
         field: &'static str,
         message: String,
     },
-}
-
-/// FNV-1a, 64 bits: a cheap, portable checksum.
-fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
 }
 
 /// Appends little-endian values.
@@ -227,11 +233,18 @@ impl EsState {
 }
 
 /// The bytes of a checkpoint of `states` (one per co-evolved policy) under
-/// `config_toml`.
-pub fn encode(config_toml: &str, states: &[&EsState]) -> Vec<u8> {
+/// `config_toml`, trained on `bits`.
+pub fn encode(config_toml: &str, bits: Option<Fingerprint>, states: &[&EsState]) -> Vec<u8> {
     let mut w = Writer::default();
     w.bytes.extend_from_slice(MAGIC);
     w.u32(VERSION);
+    match bits {
+        Some(f) => {
+            w.u32(1);
+            w.u64(f.0);
+        }
+        None => w.u32(0),
+    }
     w.str(config_toml);
     w.u64(states.len() as u64);
     for s in states {
@@ -242,8 +255,9 @@ pub fn encode(config_toml: &str, states: &[&EsState]) -> Vec<u8> {
     w.bytes
 }
 
-/// Parses checkpoint bytes; `path` names them in errors.
-pub fn decode(bytes: &[u8], path: &str) -> Result<(String, Vec<EsState>), CheckpointError> {
+/// Parses checkpoint bytes (format version 1 or 2); `path` names them in
+/// errors.
+pub fn decode(bytes: &[u8], path: &str) -> Result<Checkpoint, CheckpointError> {
     if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
         return Err(CheckpointError::NotACheckpoint { path: path.into() });
     }
@@ -253,7 +267,7 @@ pub fn decode(bytes: &[u8], path: &str) -> Result<(String, Vec<EsState>), Checkp
         path,
     };
     let version = r.u32("version")?;
-    if version != VERSION {
+    if !(1..=VERSION).contains(&version) {
         return Err(CheckpointError::Version {
             path: path.into(),
             found: version,
@@ -272,6 +286,20 @@ pub fn decode(bytes: &[u8], path: &str) -> Result<(String, Vec<EsState>), Checkp
         at: r.at,
         path,
     };
+    let bits = match version {
+        1 => None,
+        _ => match r.u32("bits fingerprint")? {
+            0 => None,
+            1 => Some(Fingerprint(r.u64("bits fingerprint")?)),
+            other => {
+                return Err(CheckpointError::Invalid {
+                    path: path.into(),
+                    field: "bits fingerprint",
+                    message: format!("marker {other}, expected 0 or 1"),
+                });
+            }
+        },
+    };
     let config = r.str("config")?;
     let n = r.u64("states")?;
     let mut states = Vec::new();
@@ -288,12 +316,21 @@ pub fn decode(bytes: &[u8], path: &str) -> Result<(String, Vec<EsState>), Checkp
             message: "trailing bytes".into(),
         });
     }
-    Ok((config, states))
+    Ok(Checkpoint {
+        config,
+        bits,
+        states,
+    })
 }
 
 /// Writes a checkpoint atomically ([`crate::fsutil::write_atomically`]).
-pub fn save(path: &Path, config_toml: &str, states: &[&EsState]) -> Result<(), CheckpointError> {
-    crate::fsutil::write_atomically(path, &encode(config_toml, states)).map_err(|cause| {
+pub fn save(
+    path: &Path,
+    config_toml: &str,
+    bits: Option<Fingerprint>,
+    states: &[&EsState],
+) -> Result<(), CheckpointError> {
+    crate::fsutil::write_atomically(path, &encode(config_toml, bits, states)).map_err(|cause| {
         CheckpointError::Io {
             path: path.display().to_string(),
             cause,
@@ -307,7 +344,11 @@ pub fn load_es<T: super::Task>(
     path: &Path,
     task: &T,
 ) -> Result<(super::EsConfig, EsState), CheckpointError> {
-    let (config_toml, mut states) = load(path)?;
+    let Checkpoint {
+        config: config_toml,
+        mut states,
+        ..
+    } = load(path)?;
     let p = path.display().to_string();
     let invalid = |field, message: String| CheckpointError::Invalid {
         path: p.clone(),
@@ -350,7 +391,7 @@ pub fn load_es<T: super::Task>(
 }
 
 /// Reads a checkpoint.
-pub fn load(path: &Path) -> Result<(String, Vec<EsState>), CheckpointError> {
+pub fn load(path: &Path) -> Result<Checkpoint, CheckpointError> {
     let bytes = std::fs::read(path).map_err(|cause| CheckpointError::Io {
         path: path.display().to_string(),
         cause,

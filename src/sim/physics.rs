@@ -207,15 +207,10 @@ pub struct State {
 impl State {
     /// A hash of the exact bits of the state, for determinism tests.
     pub fn bits_hash(&self) -> u64 {
-        // FNV-1a over the little-endian bytes: stable across platforms.
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        for v in self.qpos.iter().chain(&self.qvel) {
-            for b in v.to_bits().to_le_bytes() {
-                h ^= u64::from(b);
-                h = h.wrapping_mul(0x0000_0100_0000_01b3);
-            }
-        }
-        h
+        crate::hash::Fnv1a::new()
+            .f64s(&self.qpos)
+            .f64s(&self.qvel)
+            .finish()
     }
 }
 

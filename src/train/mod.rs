@@ -6,6 +6,8 @@
 //! - `scene.toml`: the scene file the run uses (resuming reads this copy);
 //! - `robot.urdf`, `robot.toml`: the robot's files (resuming, evaluating
 //!   and drawing use these; another robot given is an error);
+//! - `provenance.toml`: the shes version, the creation time and the bits
+//!   fingerprint the run trains on ([`provenance`], [`bits`]);
 //! - `metrics.jsonl`: one JSON object per generation ([`MetricsLine`]);
 //! - `checkpoints/gen-NNNNNN.ckpt` every `checkpoint_every` generations and
 //!   at the end, `checkpoints/latest.ckpt` always the newest. A checkpoint's
@@ -15,14 +17,18 @@
 //!
 //! Ctrl-C (SIGINT) or SIGTERM stops the generation in flight, writes
 //! `latest.ckpt` of the last completed one and exits with 130 (143);
-//! `--resume RUN` continues bit-identically.
+//! `--resume RUN` continues bit-identically, on the same bits: a build
+//! whose bits fingerprint differs from the run's is refused unless it is
+//! told to go on ([`NewBits::Accept`]), and the switch is recorded.
 
+pub mod bits;
 pub mod chart;
 pub mod config;
 pub mod export;
 pub mod flat;
 pub mod learner;
 pub mod plot;
+pub mod provenance;
 
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -39,8 +45,10 @@ pub use learner::{EvalReport, GenerationMetrics, Learner};
 use crate::env::Scenario;
 use crate::es::evaluator::{self, Evaluator};
 use crate::es::{EsState, NoiseTable, checkpoint};
+use crate::hash::Fingerprint;
 use crate::sim::robot::RobotFiles;
 use crate::sim::scene::Scene;
+use provenance::{BitsSwitch, Provenance};
 
 /// One line of `metrics.jsonl`.
 #[derive(Debug, Serialize)]
@@ -62,6 +70,18 @@ pub struct MetricsLine {
     pub eval_goal_reach_rate: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub eval_mean_progress: Option<f64>,
+    /// On the first generation after a resume on other bits: the switch.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bits_switch: Option<BitsSwitch>,
+}
+
+/// What a resume does when this build's bits differ from the run's.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NewBits {
+    /// An error naming both fingerprints.
+    Refuse,
+    /// Go on, and record the switch (`train --accept-new-bits`).
+    Accept,
 }
 
 /// How a training session ended.
@@ -88,6 +108,13 @@ pub struct Run {
     /// them (what another process needs to build the same run).
     pub scene_text: String,
     pub robot: RobotFiles,
+    /// The bits this process trains on (its checkpoints record them).
+    pub bits: Fingerprint,
+    /// What opening the run found worth saying (an old run without a
+    /// fingerprint, an accepted switch), for the caller to show.
+    pub notice: Option<String>,
+    /// The accepted switch, until a metrics line has recorded it.
+    bits_switch: Option<BitsSwitch>,
 }
 
 /// The robot of the run in `dir`: the files it recorded, or for a run made
@@ -122,8 +149,9 @@ fn with_primitive_from(
     path: &Path,
 ) -> Result<Vec<EsState>> {
     let primitive = learner.primitive();
-    let (_, states) = checkpoint::load(path)
-        .with_context(|| format!("init_primitive: cannot load {}", path.display()))?;
+    let states = checkpoint::load(path)
+        .with_context(|| format!("init_primitive: cannot load {}", path.display()))?
+        .states;
     let Some(source) = (match states.len() {
         1 => states.into_iter().next(),
         2 => states.into_iter().nth(1),
@@ -168,6 +196,7 @@ impl Run {
         if let Some(path) = &config.init_primitive {
             state = with_primitive_from(learner.as_ref(), state, Path::new(path))?;
         }
+        let bits = bits::current()?;
         // Every check has passed: only now is anything written.
         std::fs::create_dir_all(dir.join("checkpoints"))
             .with_context(|| format!("cannot create {}", dir.display()))?;
@@ -175,6 +204,7 @@ impl Run {
         crate::fsutil::write_atomically(&dir.join("robot.urdf"), robot.urdf.as_bytes())?;
         crate::fsutil::write_atomically(&dir.join("robot.toml"), robot.params.as_bytes())?;
         crate::fsutil::write_atomically(&dir.join("config.toml"), config.to_toml().as_bytes())?;
+        Provenance::new(bits).write(dir)?;
         let run = Run {
             dir: dir.to_path_buf(),
             config,
@@ -185,6 +215,9 @@ impl Run {
             writes: true,
             scene_text: text,
             robot: robot.clone(),
+            bits,
+            notice: None,
+            bits_switch: None,
         };
         if run.config.init_primitive.is_some() {
             // The seeded start, so that resuming never needs the seed file.
@@ -194,8 +227,14 @@ impl Run {
     }
 
     /// The run in `dir`, at its latest checkpoint (or its start if it has
-    /// none yet).
-    pub fn open(dir: &Path, robot: Option<&RobotFiles>, cancel: Arc<AtomicBool>) -> Result<Run> {
+    /// none yet), on this build's bits if they are the run's or `new_bits`
+    /// accepts them.
+    pub fn open(
+        dir: &Path,
+        robot: Option<&RobotFiles>,
+        cancel: Arc<AtomicBool>,
+        new_bits: NewBits,
+    ) -> Result<Run> {
         let config_path = dir.join("config.toml");
         let text = std::fs::read_to_string(&config_path)
             .with_context(|| format!("{} is not a run folder (no config.toml)", dir.display()))?;
@@ -206,8 +245,14 @@ impl Run {
         let robot = run_robot(dir, robot)?;
         let mut run = Run::assemble(dir, config, scene_text, robot, cancel, true)?;
         let latest = dir.join("checkpoints/latest.ckpt");
+        let mut trained_on = None;
         if latest.exists() {
-            let (saved_config, states) = checkpoint::load(&latest)?;
+            let checkpoint::Checkpoint {
+                config: saved_config,
+                bits,
+                states,
+            } = checkpoint::load(&latest)?;
+            trained_on = bits;
             // Compared as settings, not text: a key added since the run
             // began takes its default on both sides.
             let saved = TrainConfig::from_file(&saved_config, &latest.display().to_string())?;
@@ -221,7 +266,62 @@ impl Run {
             run.state = learner::state_from(run.learner.as_ref(), states)
                 .map_err(|m| anyhow::anyhow!("{}: {m}", latest.display()))?;
         }
+        run.check_bits(trained_on, new_bits)?;
         Ok(run)
+    }
+
+    /// Compares this build's bits with those the run was trained on (its
+    /// latest checkpoint's, else its provenance file's), and records what
+    /// it finds in `provenance.toml` before anything trains.
+    fn check_bits(
+        &mut self,
+        checkpoint_bits: Option<Fingerprint>,
+        new_bits: NewBits,
+    ) -> Result<()> {
+        let g = self.generation();
+        let (dir, bits) = (self.dir.display(), self.bits);
+        let recorded = Provenance::read(&self.dir)?;
+        let trained_on = checkpoint_bits.or(recorded.as_ref().map(|p| p.bits_fingerprint));
+        let Some(old) = trained_on else {
+            self.notice = Some(format!(
+                "note: {dir} records no bits fingerprint (made before runs recorded one); \
+                 generations after {g} train on bits {bits}, recorded in {}",
+                provenance::FILE
+            ));
+            let mut p = recorded.unwrap_or_else(|| Provenance::new(bits));
+            p.bits_fingerprint = bits;
+            p.unfingerprinted_until_generation = Some(g);
+            return p.write(&self.dir);
+        };
+        let mut p = recorded.unwrap_or_else(|| Provenance::new(old));
+        if old == bits {
+            if p.bits_fingerprint != bits {
+                p.bits_fingerprint = bits;
+                p.write(&self.dir)?;
+            } else if !Provenance::path(&self.dir).exists() {
+                p.write(&self.dir)?;
+            }
+            return Ok(());
+        }
+        if new_bits == NewBits::Refuse {
+            bail!(
+                "{dir} was trained on bits {old}, and this build computes {bits}: its physics or \
+                 arithmetic differ, so resuming would make the run two experiments in one. Start a \
+                 new run, resume with the build that made it, or pass --accept-new-bits to go on \
+                 here (the switch is recorded in {} and metrics.jsonl)",
+                provenance::FILE
+            );
+        }
+        p.bits_fingerprint = old;
+        let switch = p.switch(g, bits);
+        p.write(&self.dir)?;
+        self.notice = Some(format!(
+            "note: {dir} was trained on bits {old} up to generation {g}; it goes on on bits \
+             {bits} (recorded in {})",
+            provenance::FILE
+        ));
+        self.bits_switch = Some(switch);
+        Ok(())
     }
 
     /// The run another process holds, to train in step with it without
@@ -238,7 +338,18 @@ impl Run {
         let origin = format!("{} (from the writing process)", dir.display());
         let config = TrainConfig::from_file(config_text, &origin)?;
         let mut run = Run::assemble(dir, config, scene_text, robot, cancel, false)?;
-        let (_, states) = checkpoint::decode(checkpoint_bytes, &origin)?;
+        let checkpoint::Checkpoint { bits, states, .. } =
+            checkpoint::decode(checkpoint_bytes, &origin)?;
+        // The writing process encodes with its own bits: every process
+        // must compute the same ones, or the generations are no one's.
+        if bits != Some(run.bits) {
+            bail!(
+                "{origin}: the writing process trains on bits {}, this one computes {}: \
+                 run every process with the same build on the same kind of machine",
+                bits.map_or("(none)".into(), |b| b.to_string()),
+                run.bits
+            );
+        }
         run.state = learner::state_from(run.learner.as_ref(), states)
             .map_err(|m| anyhow::anyhow!("{origin}: {m}"))?;
         Ok(run)
@@ -269,13 +380,16 @@ impl Run {
             writes,
             scene_text,
             robot,
+            bits: bits::current()?,
+            notice: None,
+            bits_switch: None,
         })
     }
 
     /// The state as checkpoint bytes (what [`checkpoint::save`] writes).
     pub fn checkpoint_bytes(&self) -> Vec<u8> {
         let states: Vec<&EsState> = self.state.iter().collect();
-        checkpoint::encode(&self.config.to_toml(), &states)
+        checkpoint::encode(&self.config.to_toml(), Some(self.bits), &states)
     }
 
     /// Generations completed.
@@ -294,9 +408,15 @@ impl Run {
         checkpoint::save(
             &dir.join(format!("gen-{g:06}.ckpt")),
             &bytes_config,
+            Some(self.bits),
             &states,
         )?;
-        checkpoint::save(&dir.join("latest.ckpt"), &bytes_config, &states)?;
+        checkpoint::save(
+            &dir.join("latest.ckpt"),
+            &bytes_config,
+            Some(self.bits),
+            &states,
+        )?;
         Ok(())
     }
 
@@ -384,7 +504,8 @@ impl Run {
             let Some(metrics) = metrics.as_mut() else {
                 continue;
             };
-            let line = self.metrics_line(GenerationMetrics::new(&m), &t0, generations);
+            let mut line = self.metrics_line(GenerationMetrics::new(&m), &t0, generations);
+            line.bits_switch = self.bits_switch.take();
             writeln!(metrics, "{}", serde_json::to_string(&line)?)
                 .and_then(|_| metrics.flush())
                 .context("cannot write metrics.jsonl")?;
@@ -443,6 +564,7 @@ impl Run {
             eval_score_best: eval.as_ref().and_then(|e| e.score_best),
             eval_goal_reach_rate: eval.as_ref().and_then(|e| e.goal_reach_rate),
             generation: m,
+            bits_switch: None,
         }
     }
 
@@ -583,17 +705,33 @@ pub fn default_run_dir(config: &TrainConfig) -> PathBuf {
         Method::Shes => "shes",
         Method::Es => "es",
     };
+    let [y, mo, d, h, mi, s] = utc_fields();
+    PathBuf::from("runs").join(format!(
+        "{scene}-{method}-{y:04}{mo:02}{d:02}-{h:02}{mi:02}{s:02}"
+    ))
+}
+
+/// The time now, UTC, as `2026-12-16T07:40:12Z`.
+pub fn utc_now() -> String {
+    let [y, mo, d, h, mi, s] = utc_fields();
+    format!("{y:04}-{mo:02}-{d:02}T{h:02}:{mi:02}:{s:02}Z")
+}
+
+/// Year, month, day, hour, minute, second now (UTC).
+fn utc_fields() -> [u64; 6] {
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
     let (days, rem) = (secs / 86_400, secs % 86_400);
     let (y, mo, d) = civil_from_days(days as i64);
-    PathBuf::from("runs").join(format!(
-        "{scene}-{method}-{y:04}{mo:02}{d:02}-{:02}{:02}{:02}",
+    [
+        y as u64,
+        u64::from(mo),
+        u64::from(d),
         rem / 3600,
         rem % 3600 / 60,
-        rem % 60
-    ))
+        rem % 60,
+    ]
 }
 
 /// Proleptic Gregorian date of a day count since 1970-01-01 (H. Hinnant's
