@@ -2,12 +2,14 @@
 //!
 //! - [`robot`]: the robot description (URDF + parameters file) as plain data;
 //! - [`physics`]: that robot on Rapier, stepped and read out in MuJoCo's
-//!   `qpos`/`qvel` conventions;
+//!   `qpos`/`qvel` conventions, its floor contacts on their own path
+//!   ([`floor_contacts`]);
 //! - [`scene`]: the Ant Maze, Ant Gather and Flagrun layouts, as data;
 //! - [`sensors`]: the Gather food and poison range sensors;
 //! - [`randomize`]: domain randomisation, each training episode's physics
 //!   drawn around the nominal one.
 
+pub mod floor_contacts;
 pub mod physics;
 pub mod randomize;
 pub mod robot;

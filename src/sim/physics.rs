@@ -383,6 +383,10 @@ impl World {
             // A dozen colliders: re-optimising their tree every step costs
             // more than the queries it would speed up.
             broad_phase: BroadPhaseBvh::with_optimization_strategy(BvhOptimizationStrategy::None),
+            // Floor-capsule manifolds on their own path (same bits).
+            narrow_phase: NarrowPhase::with_query_dispatcher(
+                crate::sim::floor_contacts::FloorFirst::dispatcher(),
+            ),
             ..PhysicsWorld::default()
         };
         let creep = FrictionCreep {
