@@ -1,15 +1,17 @@
 //! `RUN/provenance.toml`: which build's bits a run was trained on.
 //!
-//!     shes_version = "0.1.0"
-//!     created = "2026-12-16T07:40:12Z"
-//!     bits_fingerprint = "3f0c2b1a9d8e7f60"   # the bits it trains on now
+//! ```toml
+//! shes_version = "0.1.0"
+//! created = "2026-12-16T07:40:12Z"
+//! bits_fingerprint = "3f0c2b1a9d8e7f60"   # the bits it trains on now
 //!
-//!     [[bits_switch]]                # one per `train --accept-new-bits`
-//!     generation = 120               # generations after it: the new bits
-//!     from = "3f0c2b1a9d8e7f60"
-//!     to = "a1b2c3d4e5f60718"
-//!     at = "2026-12-18T09:02:44Z"
-//!     shes_version = "0.1.0"
+//! [[bits_switch]]                # one per `train --accept-new-bits`
+//! generation = 120               # generations after it: the new bits
+//! from = "3f0c2b1a9d8e7f60"
+//! to = "a1b2c3d4e5f60718"
+//! at = "2026-12-18T09:02:44Z"
+//! shes_version = "0.1.0"
+//! ```
 //!
 //! A run made before runs recorded their bits gets the file when it is
 //! first resumed, with `unfingerprinted_until_generation`: the generations
