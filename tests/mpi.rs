@@ -137,3 +137,55 @@ fn a_bad_config_stops_every_rank() {
     assert!(err.contains("rank 0 could not start"), "{err}");
     assert!(!dir.join("run").exists());
 }
+
+/// A rank that computes other bits than rank 0 (faked with
+/// `SHES_BITS_FINGERPRINT`, MPMD style) stops the run with an error naming
+/// both, instead of mixing two builds' generations.
+#[test]
+fn ranks_on_other_bits_are_refused() {
+    let dir = temp_dir("bits");
+    let out = dir.join("run");
+    let mut c = Command::new("mpiexec");
+    c.args([
+        "-n",
+        "1",
+        "-env",
+        "SHES_BITS_FINGERPRINT",
+        "00000000000000aa",
+        SHES,
+    ]);
+    let train = [
+        &[
+            "train",
+            "--mpi",
+            "--generations",
+            "1",
+            "--threads",
+            "1",
+            "--scene",
+            "maze",
+            "--out",
+        ][..],
+        &[out.to_str().unwrap()],
+        TINY,
+    ]
+    .concat();
+    c.args(&train);
+    c.args([
+        ":",
+        "-n",
+        "1",
+        "-env",
+        "SHES_BITS_FINGERPRINT",
+        "00000000000000bb",
+        SHES,
+    ]);
+    c.args(&train);
+    let result = c.output().expect("mpiexec runs (MPICH installed)");
+    let err = String::from_utf8_lossy(&result.stderr);
+    assert!(!result.status.success(), "{err}");
+    assert!(
+        err.contains("00000000000000aa") && err.contains("00000000000000bb"),
+        "{err}"
+    );
+}

@@ -73,8 +73,12 @@ impl Mpi {
             let mut bytes = bytes;
             if len > 0 {
                 root.broadcast_into(&mut bytes[..]);
+            } else {
+                return run;
             }
-            return run;
+            let run = run?;
+            self.all_followed(true)?;
+            return Ok(run);
         }
         let mut len = 0u64;
         root.broadcast_into(&mut len);
@@ -83,7 +87,24 @@ impl Mpi {
         }
         let mut bytes = vec![0u8; len as usize];
         root.broadcast_into(&mut bytes[..]);
-        Bundle::decode(&bytes)?.into_run(cancel)
+        let run = Bundle::decode(&bytes)
+            .map_err(anyhow::Error::from)
+            .and_then(|b| b.into_run(cancel));
+        self.all_followed(run.is_ok())?;
+        run
+    }
+
+    /// Whether every rank could build the run rank 0 shared (a rank on
+    /// other bits cannot): all ranks learn it together, so that none waits
+    /// in a generation for a rank that has stopped.
+    fn all_followed(&self, ok: bool) -> Result<()> {
+        let mut all = 0u8;
+        self.world
+            .all_reduce_into(&u8::from(ok), &mut all, SystemOperation::min());
+        if all == 0 && ok {
+            bail!("a rank could not follow the run (its error is above); every rank stops");
+        }
+        Ok(())
     }
 
     /// The evaluator over every rank, each on its current rayon pool.

@@ -83,8 +83,16 @@ fn fingerprint_on(physics: PhysicsConfig) -> Fingerprint {
     let mut out = vec![0.0f32; n];
     mlp.forward(&params, &obs, &mut mlp.scratch(), &mut out);
     h.f32s(&out);
-    // The noise table's normals (its generator, libm's log).
-    let noise = crate::es::NoiseTable::new(4096, 1);
+    // The noise table's normals (its generator, libm's log), built on a
+    // pool of its own: the global one is not ours to start (an MPI rank
+    // sizes it after this runs).
+    let noise = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .map_or_else(
+            |_| crate::es::NoiseTable::new(4096, 1),
+            |pool| pool.install(|| crate::es::NoiseTable::new(4096, 1)),
+        );
     h.f32s(noise.slice(0, noise.len()));
     Fingerprint(h.finish())
 }
