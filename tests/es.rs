@@ -11,6 +11,8 @@ use shes::es::toy::{CartPole, Sphere};
 use shes::es::{EsConfig, EsState, FlatEs, Method, Metrics, NoiseTable, Strategy, Task};
 use shes::policy::ObsStats;
 
+mod common;
+
 fn pool(threads: usize) -> rayon::ThreadPool {
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -178,14 +180,13 @@ fn checkpoints_record_the_bits_and_old_ones_still_read() {
     let read = checkpoint::decode(&checkpoint::encode(&c, Some(bits), &[&state]), "x").unwrap();
     assert_eq!((read.bits, read.config.as_str()), (Some(bits), c.as_str()));
     assert!(read.states == vec![state.clone()]);
-    // A version-1 file: no marker after the version, the checksum over the rest.
-    let v2 = checkpoint::encode(&c, None, &[&state]);
-    let mut v1 = [&v2[..8], &1u32.to_le_bytes(), &v2[16..v2.len() - 8]].concat();
-    let sum = shes::hash::fnv1a(&v1);
-    v1.extend_from_slice(&sum.to_le_bytes());
-    let old = checkpoint::decode(&v1, "old.ckpt").unwrap();
-    assert_eq!(old.bits, None);
-    assert!(old.states == vec![state]);
+    // Version-1 files: no fingerprint field, whatever wrote them.
+    for bits in [None, Some(bits)] {
+        let v1 = common::as_format_1(&checkpoint::encode(&c, bits, &[&state]));
+        let old = checkpoint::decode(&v1, "old.ckpt").unwrap();
+        assert_eq!(old.bits, None);
+        assert!(old.states == vec![state.clone()]);
+    }
 }
 
 #[test]

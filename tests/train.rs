@@ -765,6 +765,28 @@ fn mpi_without_the_feature_says_how_to_build_it() {
     assert!(!run.exists());
 }
 
+/// Asserts that `out` succeeded, showing its stderr if not.
+fn assert_ok(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// The bits fingerprint a checkpoint records, as text.
+fn checkpoint_bits(ckpt: &Path) -> Option<String> {
+    let bits = shes::es::checkpoint::load(ckpt).unwrap().bits;
+    bits.map(|b| b.to_string())
+}
+
+/// Asserts that `text` contains every one of `parts`.
+fn assert_has(text: &str, parts: &[&str]) {
+    for p in parts {
+        assert!(text.contains(p), "no {p:?} in:\n{text}");
+    }
+}
+
 /// `shes train` with the bits fingerprint faked to `fingerprint`.
 fn train_on_bits(args: &[&str], fingerprint: &str) -> std::process::Output {
     shes()
@@ -792,30 +814,19 @@ fn a_resume_on_other_bits_is_refused_unless_accepted() {
         .concat(),
         a,
     );
-    assert!(
-        made.status.success(),
-        "{}",
-        String::from_utf8_lossy(&made.stderr)
-    );
+    assert_ok(&made);
     let provenance = || std::fs::read_to_string(run.join("provenance.toml")).unwrap();
     let first = provenance();
-    assert!(
-        first.contains(&format!("bits_fingerprint = \"{a}\"")),
-        "{first}"
-    );
-    assert!(
-        first.contains("shes_version") && first.contains("created"),
-        "{first}"
+    assert_has(
+        &first,
+        &[
+            &format!("bits_fingerprint = \"{a}\""),
+            "shes_version",
+            "created",
+        ],
     );
     let ckpt = run.join("checkpoints/latest.ckpt");
-    assert_eq!(
-        shes::es::checkpoint::load(&ckpt)
-            .unwrap()
-            .bits
-            .unwrap()
-            .to_string(),
-        a
-    );
+    assert_eq!(checkpoint_bits(&ckpt).as_deref(), Some(a));
 
     let resume = |extra: &[&str], bits: &str| {
         train_on_bits(
@@ -841,19 +852,15 @@ fn a_resume_on_other_bits_is_refused_unless_accepted() {
     assert_eq!(metrics(&run).len(), 1);
 
     let accepted = resume(&["--accept-new-bits"], b);
-    assert!(
-        accepted.status.success(),
-        "{}",
-        String::from_utf8_lossy(&accepted.stderr)
-    );
+    assert_ok(&accepted);
     let after = provenance();
-    assert!(
-        after.contains(&format!("bits_fingerprint = \"{b}\"")),
-        "{after}"
-    );
-    assert!(
-        after.contains("[[bits_switch]]") && after.contains("generation = 1"),
-        "{after}"
+    assert_has(
+        &after,
+        &[
+            &format!("bits_fingerprint = \"{b}\""),
+            "[[bits_switch]]",
+            "generation = 1",
+        ],
     );
     let lines = metrics(&run);
     assert_eq!(lines.len(), 2);
@@ -861,23 +868,12 @@ fn a_resume_on_other_bits_is_refused_unless_accepted() {
     assert_eq!(lines[1]["bits_switch"]["to"], b);
     assert_eq!(lines[1]["bits_switch"]["generation"], 1);
     assert!(lines[0].get("bits_switch").is_none());
-    assert_eq!(
-        shes::es::checkpoint::load(&ckpt)
-            .unwrap()
-            .bits
-            .unwrap()
-            .to_string(),
-        b
-    );
-    // Now on b, it resumes on b without a word.
+    assert_eq!(checkpoint_bits(&ckpt).as_deref(), Some(b));
+    // Now on b, it resumes on b.
     let again = resume(&[], b);
-    assert!(
-        again.status.success(),
-        "{}",
-        String::from_utf8_lossy(&again.stderr)
-    );
+    assert_ok(&again);
 
-    // eval on bits a: a warning, and the numbers all the same.
+    // eval on bits a: a warning, and it goes on.
     let out = shes()
         .args(["eval", "--json", "--episodes", "1", "--checkpoint"])
         .arg(&ckpt)
@@ -924,12 +920,8 @@ fn a_run_without_a_fingerprint_resumes_and_evaluates_with_a_note() {
     // Make it old: no provenance.toml, latest.ckpt in format version 1.
     std::fs::remove_file(run.join("provenance.toml")).unwrap();
     let ckpt = run.join("checkpoints/latest.ckpt");
-    let v2 = std::fs::read(&ckpt).unwrap();
-    let mut v1 = [&v2[..8], &1u32.to_le_bytes(), &v2[24..v2.len() - 8]].concat();
-    let sum = shes::hash::fnv1a(&v1);
-    v1.extend_from_slice(&sum.to_le_bytes());
-    std::fs::write(&ckpt, &v1).unwrap();
-    assert_eq!(shes::es::checkpoint::load(&ckpt).unwrap().bits, None);
+    std::fs::write(&ckpt, common::as_format_1(&std::fs::read(&ckpt).unwrap())).unwrap();
+    assert_eq!(checkpoint_bits(&ckpt), None);
 
     let out = shes()
         .args(["eval", "--json", "--episodes", "1", "--checkpoint"])
@@ -959,5 +951,5 @@ fn a_run_without_a_fingerprint_resumes_and_evaluates_with_a_note() {
         p.contains("unfingerprinted_until_generation = 1") && p.contains("bits_fingerprint"),
         "{p}"
     );
-    assert!(shes::es::checkpoint::load(&ckpt).unwrap().bits.is_some());
+    assert!(checkpoint_bits(&ckpt).is_some());
 }
