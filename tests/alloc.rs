@@ -95,6 +95,9 @@ fn rapier_allocations_per_step() -> f64 {
 fn a_rollout_step_allocates_only_rapiers_scratch() {
     let rapier = rapier_allocations_per_step();
     println!("bare robot: allocations per env step {rapier:.2}");
+    // 45 without the floor contacts' own path (sim/floor_contacts), which
+    // keeps each touching capsule's points: its absence shows here.
+    assert!(rapier <= 35.0, "{rapier} allocations per env step");
     for (scene, method) in [
         ("gather", Method::Shes),
         ("maze", Method::Shes),
@@ -103,10 +106,10 @@ fn a_rollout_step_allocates_only_rapiers_scratch() {
         let (acting, stepping) = allocations_per_step(scene, method, 100, 300);
         println!("{scene}: allocations per env step: acting {acting:.2}, stepping {stepping:.2}");
         assert_eq!(acting, 0.0, "{scene}: the networks allocated while acting");
-        // The env adds nothing per step of its own; Rapier's count varies
-        // with the contacts (measured: 44.8 to 47.4 against 45.0).
+        // The env adds nothing per step of its own (measured with the
+        // floor path: 30.0 to 30.3 against the bare robot's 30.8).
         assert!(
-            stepping <= rapier * 1.1,
+            stepping <= rapier + 0.5,
             "{scene}: {stepping} against Rapier's {rapier}"
         );
     }

@@ -188,4 +188,5 @@ fn ranks_on_other_bits_are_refused() {
         err.contains("00000000000000aa") && err.contains("00000000000000bb"),
         "{err}"
     );
+    assert!(!out.exists(), "a refused start writes nothing");
 }

@@ -6,7 +6,29 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn shes() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_shes"))
+    // A fake fingerprint left exported must not move the golden hashes.
+    let mut c = Command::new(env!("CARGO_BIN_EXE_shes"));
+    c.env_remove("SHES_BITS_FINGERPRINT");
+    c
+}
+
+/// Every file under `dir` with its bytes, in path order.
+fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut files = Vec::new();
+    let mut todo = vec![dir.to_path_buf()];
+    while let Some(d) = todo.pop() {
+        for entry in std::fs::read_dir(&d).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                todo.push(path);
+            } else {
+                let bytes = std::fs::read(&path).unwrap();
+                files.push((path, bytes));
+            }
+        }
+    }
+    files.sort();
+    files
 }
 
 fn temp_dir(name: &str) -> PathBuf {
@@ -722,22 +744,22 @@ fn file_hash(path: &Path) -> u64 {
 fn checkpoints_match_golden_hashes() {
     let dir = temp_dir("golden");
     let cases: [(&str, &[&str], u64); 5] = [
-        ("shes-maze", &["--scene", "maze"], 0xe41f_9647_df2a_3201),
-        ("shes-gather", &["--scene", "gather"], 0x5a4b_d3e0_af16_c911),
+        ("shes-maze", &["--scene", "maze"], 0xa787_7fb9_b899_56a3),
+        ("shes-gather", &["--scene", "gather"], 0x6701_2a1a_8a93_040e),
         (
             "shes-gather-onehot",
             &["--scene", "gather", "--set", "controller=\"onehot\""],
-            0xc008_e3cc_b884_d3c6,
+            0x78b7_5d23_f54a_7820,
         ),
         (
             "es-maze",
             &["--scene", "maze", "--method", "es"],
-            0xbc87_c614_054b_657d,
+            0x39a5_409c_ac76_4657,
         ),
         (
             "es-flagrun",
             &["--scene", "flagrun", "--method", "es"],
-            0xccb1_7f16_b090_134f,
+            0x2ce0_2aa7_060c_949e,
         ),
     ];
     let mut moved = Vec::new();
@@ -828,17 +850,23 @@ fn a_resume_on_other_bits_is_refused_unless_accepted() {
     let ckpt = run.join("checkpoints/latest.ckpt");
     assert_eq!(checkpoint_bits(&ckpt).as_deref(), Some(a));
 
-    let resume = |extra: &[&str], bits: &str| {
+    let resume_to = |generations: &str, extra: &[&str], bits: &str| {
         train_on_bits(
             &[
-                &["--resume", run.to_str().unwrap(), "--generations", "2"],
+                &[
+                    "--resume",
+                    run.to_str().unwrap(),
+                    "--generations",
+                    generations,
+                ],
                 extra,
             ]
             .concat(),
             bits,
         )
     };
-    let before = std::fs::read(&ckpt).unwrap();
+    let resume = |extra: &[&str], bits: &str| resume_to("2", extra, bits);
+    let before = snapshot(&run);
     let refused = resume(&[], b);
     let err = String::from_utf8_lossy(&refused.stderr);
     assert!(!refused.status.success(), "{err}");
@@ -847,7 +875,16 @@ fn a_resume_on_other_bits_is_refused_unless_accepted() {
         "{err}"
     );
     assert!(!err.contains("panicked"), "{err}");
-    assert_eq!(std::fs::read(&ckpt).unwrap(), before);
+    assert!(
+        snapshot(&run) == before,
+        "a refused resume changed the run folder"
+    );
+    // Accepted, but with nothing to train: nothing recorded, and the
+    // build that made it still resumes it without a switch.
+    assert_ok(&resume_to("1", &["--accept-new-bits"], b));
+    assert_eq!(provenance(), first);
+    assert!(!resume_to("1", &[], b).status.success());
+    assert_ok(&resume_to("1", &[], a));
     assert_eq!(provenance(), first);
     assert_eq!(metrics(&run).len(), 1);
 
@@ -869,9 +906,17 @@ fn a_resume_on_other_bits_is_refused_unless_accepted() {
     assert_eq!(lines[1]["bits_switch"]["generation"], 1);
     assert!(lines[0].get("bits_switch").is_none());
     assert_eq!(checkpoint_bits(&ckpt).as_deref(), Some(b));
-    // Now on b, it resumes on b.
-    let again = resume(&[], b);
+    // Now on b, it trains on b with no note of a switch.
+    let again = resume_to("3", &[], b);
     assert_ok(&again);
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(
+        !err.contains("trained on bits") && !err.contains("warning"),
+        "{err}"
+    );
+    assert_eq!(metrics(&run).len(), 3);
+    assert!(metrics(&run)[2].get("bits_switch").is_none());
+    assert_eq!(provenance(), after);
 
     // eval on bits a: a warning, and it goes on.
     let out = shes()

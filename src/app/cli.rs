@@ -490,6 +490,11 @@ fn train_over_mpi(
 ) -> Result<(Outcome, PathBuf)> {
     let mpi = crate::cluster::mpi::Mpi::init()?;
     let (generations, quiet) = (args.generations, args.quiet);
+    // Before rank 0 writes anything.
+    // (A rank whose fingerprint override is malformed takes part as 0.)
+    let bits = crate::train::bits::current();
+    mpi.agree_on_bits(bits.as_ref().map_or(Fingerprint(0), |b| *b))?;
+    bits?;
     let made = (mpi.rank() == 0).then(|| open_or_create(args, cancel));
     let mut run = mpi.share_run(made, cancel.clone())?;
     // MPI is called from this (the main) thread only: the rank's threads

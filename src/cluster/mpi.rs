@@ -26,6 +26,7 @@ use crate::es::checkpoint::{Reader, Writer};
 use crate::es::evaluator::{Evaluator, Threads};
 use crate::es::method::{Generation, Method};
 use crate::es::work::{Outcome, WorkItem};
+use crate::hash::Fingerprint;
 use crate::train::Run;
 
 /// MPI, initialised; finalised when dropped.
@@ -56,6 +57,26 @@ impl Mpi {
 
     pub fn ranks(&self) -> usize {
         self.world.size() as usize
+    }
+
+    /// Checks that every rank computes `bits` (the same build on the same
+    /// kind of machine) before rank 0 opens or makes the run: otherwise
+    /// every rank stops, naming the smallest and largest fingerprints.
+    pub fn agree_on_bits(&self, bits: Fingerprint) -> Result<()> {
+        let (mut low, mut high) = (0u64, 0u64);
+        self.world
+            .all_reduce_into(&bits.0, &mut low, SystemOperation::min());
+        self.world
+            .all_reduce_into(&bits.0, &mut high, SystemOperation::max());
+        if low != high {
+            bail!(
+                "the ranks compute different bits fingerprints ({} and {}, this one {bits}): \
+                 run every rank with the same build on the same kind of machine",
+                Fingerprint(low),
+                Fingerprint(high)
+            );
+        }
+        Ok(())
     }
 
     /// Every rank's copy of the run rank 0 made (`made` on rank 0; ignored

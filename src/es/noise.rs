@@ -60,6 +60,16 @@ impl NoiseTable {
         NoiseTable { values, seed }
     }
 
+    /// The same table as [`NoiseTable::new`], built on the calling thread
+    /// alone (a small one, where starting rayon's pool is not ours to do).
+    pub fn new_on_this_thread(size: usize, seed: u64) -> NoiseTable {
+        let mut values = vec![0.0f32; size];
+        for (i, chunk) in values.chunks_mut(CHUNK).enumerate() {
+            fill_chunk(seed, i, chunk);
+        }
+        NoiseTable { values, seed }
+    }
+
     pub fn len(&self) -> usize {
         self.values.len()
     }

@@ -4,8 +4,10 @@
 //! another compiler's floating point) makes every older checkpoint a
 //! different experiment, with no version bumped by hand. So each process
 //! hashes a short fixed computation through the same code training runs:
-//! a Gather episode of the built-in Ant under fixed torques (Rapier's
-//! contacts, joints and walls, the range sensors, the object placement),
+//! a Gather episode of the built-in Ant under fixed torques (Rapier's floor
+//! contacts, joints and limits, the range sensors, the object placement),
+//! the contact manifolds of capsules and a ball against a wall block and
+//! the floor at fixed poses (the narrow phase the episode does not reach),
 //! a small network's forward pass on its last observation, and a slice of
 //! a noise table. It takes a few milliseconds, once per process.
 //!
@@ -45,6 +47,17 @@ pub fn current() -> Result<Fingerprint> {
         });
     }
     static COMPUTED: OnceLock<Fingerprint> = OnceLock::new();
+    // Noted once, so that a fake value left exported does not decide
+    // refusals unseen.
+    static NOTED: std::sync::Once = std::sync::Once::new();
+    if let Some(v) = std::env::var_os(OVERRIDE_VAR) {
+        NOTED.call_once(|| {
+            eprintln!(
+                "note: {OVERRIDE_VAR}={} stands in for this build's bits fingerprint",
+                v.to_string_lossy()
+            )
+        });
+    }
     Ok(*COMPUTED.get_or_init(compute))
 }
 
@@ -83,18 +96,64 @@ fn fingerprint_on(physics: PhysicsConfig) -> Fingerprint {
     let mut out = vec![0.0f32; n];
     mlp.forward(&params, &obs, &mut mlp.scratch(), &mut out);
     h.f32s(&out);
-    // The noise table's normals (its generator, libm's log), built on a
-    // pool of its own: the global one is not ours to start (an MPI rank
-    // sizes it after this runs).
-    let noise = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .map_or_else(
-            |_| crate::es::NoiseTable::new(4096, 1),
-            |pool| pool.install(|| crate::es::NoiseTable::new(4096, 1)),
-        );
+    hash_manifolds(&mut h);
+    // The noise table's normals (its generator, libm's log), on this
+    // thread: rayon's global pool is not ours to start (an MPI rank sizes
+    // it after this runs).
+    let noise = crate::es::NoiseTable::new_on_this_thread(4096, 1);
     h.f32s(noise.slice(0, noise.len()));
     Fingerprint(h.finish())
+}
+
+/// Hashes the contact manifolds of the robot's shapes against a wall
+/// block and the floor at fixed poses, through the dispatcher a `World`
+/// uses; returns how many contact points they hold.
+fn hash_manifolds(h: &mut Fnv1a) -> usize {
+    use rapier3d::parry::math::{Pose, Rotation, Vector};
+    use rapier3d::parry::query::{ContactManifold, PersistentQueryDispatcher};
+    use rapier3d::parry::shape::{Ball, Capsule, Cuboid, HalfSpace, Shape};
+    let dispatcher = crate::sim::floor_contacts::FloorFirst::dispatcher();
+    let capsule = Capsule::new(
+        Vector::new(0.0, 0.0, 0.0),
+        Vector::new(0.28, 0.0, 0.0),
+        0.08,
+    );
+    let ball = Ball::new(0.25);
+    let wall = Cuboid::new(Vector::new(0.5, 2.0, 0.5));
+    let floor = HalfSpace::new(Vector::Z);
+    let shapes: [&dyn Shape; 2] = [&capsule, &ball];
+    let obstacles: [&dyn Shape; 2] = [&wall, &floor];
+    let mut points = 0;
+    for (k, shape) in shapes.iter().enumerate() {
+        for obstacle in obstacles {
+            for t in 0..4 {
+                let a = 0.3 * t as f32 + k as f32;
+                let pose = Pose::from_parts(
+                    Vector::new(0.55 + 0.02 * t as f32, 0.1 * a, 0.05 * a),
+                    Rotation::from_scaled_axis(Vector::new(0.2 * a, -0.3, 0.7 * a)),
+                );
+                let mut manifolds: Vec<ContactManifold<(), ()>> = Vec::new();
+                let _ = dispatcher.contact_manifolds(
+                    &pose,
+                    obstacle,
+                    *shape,
+                    0.02,
+                    &mut manifolds,
+                    &mut None,
+                );
+                for m in &manifolds {
+                    points += m.points.len();
+                    h.f32s(&m.local_n1.to_array()).f32s(&m.local_n2.to_array());
+                    for p in &m.points {
+                        h.f32s(&p.local_p1.to_array())
+                            .f32s(&p.local_p2.to_array())
+                            .f32s(&[p.dist]);
+                    }
+                }
+            }
+        }
+    }
+    points
 }
 
 #[cfg(test)]
@@ -110,5 +169,7 @@ mod tests {
             ..PhysicsConfig::default()
         });
         assert_ne!(other, a);
+        // The fixed poses do touch: the manifolds hash contact points.
+        assert!(hash_manifolds(&mut Fnv1a::new()) >= 8);
     }
 }

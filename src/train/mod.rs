@@ -115,6 +115,10 @@ pub struct Run {
     pub notice: Option<String>,
     /// The accepted switch, until a metrics line has recorded it.
     bits_switch: Option<BitsSwitch>,
+    /// What `provenance.toml` is to say once this session has trained a
+    /// generation on these bits: written with the first checkpoint, so a
+    /// session that trains nothing records nothing.
+    pending_provenance: std::sync::Mutex<Option<Provenance>>,
 }
 
 /// The robot of the run in `dir`: the files it recorded, or for a run made
@@ -218,6 +222,7 @@ impl Run {
             bits,
             notice: None,
             bits_switch: None,
+            pending_provenance: Default::default(),
         };
         if run.config.init_primitive.is_some() {
             // The seeded start, so that resuming never needs the seed file.
@@ -271,8 +276,8 @@ impl Run {
     }
 
     /// Compares this build's bits with those the run was trained on (its
-    /// latest checkpoint's, else its provenance file's), and records what
-    /// it finds in `provenance.toml` before anything trains.
+    /// latest checkpoint's, else those its provenance file records), and
+    /// keeps what `provenance.toml` is to say for the first checkpoint.
     fn check_bits(
         &mut self,
         checkpoint_bits: Option<Fingerprint>,
@@ -291,21 +296,16 @@ impl Run {
             let mut p = recorded.unwrap_or_else(|| Provenance::new(bits));
             p.bits_fingerprint = bits;
             p.unfingerprinted_until_generation = Some(g);
-            return p.write(&self.dir);
+            self.pending_provenance = std::sync::Mutex::new(Some(p));
+            return Ok(());
         };
         let mut p = recorded.unwrap_or_else(|| Provenance::new(old));
         if old == bits {
-            if p.bits_fingerprint != bits {
-                p.bits_fingerprint = bits;
-                p.write(&self.dir)?;
-            } else if !Provenance::path(&self.dir).exists() {
-                p.write(&self.dir)?;
-            }
             return Ok(());
         }
         if new_bits == NewBits::Refuse {
             bail!(
-                "{dir} was trained on bits {old}, and this build computes {bits}: its physics or \
+                "{dir} records bits {old}, and this build computes {bits}: its physics or \
                  arithmetic differ, so resuming would make the run two experiments in one. Start a \
                  new run, resume with the build that made it, or pass --accept-new-bits to go on \
                  here (the switch is recorded in {} and metrics.jsonl)",
@@ -314,10 +314,10 @@ impl Run {
         }
         p.bits_fingerprint = old;
         let switch = p.switch(g, bits);
-        p.write(&self.dir)?;
+        self.pending_provenance = std::sync::Mutex::new(Some(p));
         self.notice = Some(format!(
             "note: {dir} was trained on bits {old} up to generation {g}; it goes on on bits \
-             {bits} (recorded in {})",
+             {bits} (recorded in {} with its next checkpoint)",
             provenance::FILE
         ));
         self.bits_switch = Some(switch);
@@ -383,6 +383,7 @@ impl Run {
             bits: bits::current()?,
             notice: None,
             bits_switch: None,
+            pending_provenance: Default::default(),
         })
     }
 
@@ -404,6 +405,13 @@ impl Run {
         let bytes_config = self.config.to_toml();
         let states: Vec<&EsState> = self.state.iter().collect();
         let g = self.generation();
+        let pending = self
+            .pending_provenance
+            .lock()
+            .map_or(None, |mut p| p.take());
+        if let Some(p) = pending {
+            p.write(&self.dir)?;
+        }
         let dir = self.dir.join("checkpoints");
         checkpoint::save(
             &dir.join(format!("gen-{g:06}.ckpt")),
