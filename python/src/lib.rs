@@ -417,18 +417,30 @@ impl Policy {
     #[new]
     #[pyo3(signature = (path, robot_urdf = None, robot_params = None))]
     fn new(
+        py: Python<'_>,
         path: PathBuf,
         robot_urdf: Option<PathBuf>,
         robot_params: Option<PathBuf>,
     ) -> PyResult<Policy> {
         let robot = given_robot(robot_urdf, robot_params)?;
+        let trained = cli::open_checkpoint(&path, robot).map_err(value_error)?;
+        // A checkpoint trained on other bits acts a little otherwise here
+        // (a UserWarning, as `shes eval` warns); one from before checkpoints
+        // recorded their bits loads quietly.
+        if trained.bits.is_some()
+            && let Some(warning) = trained.bits_warning(&path).map_err(value_error)?
+        {
+            let message = std::ffi::CString::new(warning).map_err(value_error)?;
+            let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
+            PyErr::warn(py, category.as_any(), &message, 1)?;
+        }
         let Trained {
             config,
             world,
             learner,
             state,
             ..
-        } = cli::open_checkpoint(&path, robot).map_err(value_error)?;
+        } = trained;
         let probe = world.env(Mode::Evaluation);
         Ok(Policy {
             actor: learner.actor(&state),

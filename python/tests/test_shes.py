@@ -199,6 +199,15 @@ def test_train_and_eval_from_python(tmp_path):
     assert not (tmp_path / "bad").exists()
 
 
+def test_a_policy_trained_on_other_bits_loads_with_a_warning(tmp_path, monkeypatch):
+    run = shes.train(TINY, out=tmp_path / "run", generations=1, threads=1)
+    ckpt = run / "checkpoints/latest.ckpt"
+    monkeypatch.setenv("SHES_BITS_FINGERPRINT", "00000000000000bb")
+    with pytest.warns(UserWarning, match="trained on bits"):
+        agent = shes.load_policy(ckpt)
+    assert agent.method == "shes"
+
+
 def test_ctrl_c_checkpoints_and_raises_keyboard_interrupt(tmp_path):
     # Python's own Ctrl-C handler, even where SIGINT came ignored (a
     # background job of a script).
