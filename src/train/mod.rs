@@ -290,7 +290,8 @@ impl Run {
         let Some(old) = trained_on else {
             self.notice = Some(format!(
                 "note: {dir} records no bits fingerprint (made before runs recorded one); \
-                 generations after {g} train on bits {bits}, recorded in {}",
+                 generations after {g} train on bits {bits}, recorded in {} with its next \
+                 checkpoint",
                 provenance::FILE
             ));
             let mut p = recorded.unwrap_or_else(|| Provenance::new(bits));
@@ -299,7 +300,6 @@ impl Run {
             self.pending_provenance = std::sync::Mutex::new(Some(p));
             return Ok(());
         };
-        let mut p = recorded.unwrap_or_else(|| Provenance::new(old));
         if old == bits {
             return Ok(());
         }
@@ -312,6 +312,7 @@ impl Run {
                 provenance::FILE
             );
         }
+        let mut p = recorded.unwrap_or_else(|| Provenance::new(old));
         p.bits_fingerprint = old;
         let switch = p.switch(g, bits);
         self.pending_provenance = std::sync::Mutex::new(Some(p));

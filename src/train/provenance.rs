@@ -91,9 +91,8 @@ impl Provenance {
             .with_context(|| format!("cannot write {}", path.display()))
     }
 
-    /// Records a switch to `to` after generation `generation` (once: the
-    /// same switch asked for again, after a session that trained nothing,
-    /// is not repeated).
+    /// Records a switch from the current bits to `to` after generation
+    /// `generation`.
     pub fn switch(&mut self, generation: u64, to: Fingerprint) -> BitsSwitch {
         let switch = BitsSwitch {
             generation,
@@ -102,13 +101,7 @@ impl Provenance {
             at: super::utc_now(),
             shes_version: env!("CARGO_PKG_VERSION").to_string(),
         };
-        let repeated = self
-            .switches
-            .last()
-            .is_some_and(|s| s.generation == generation && s.to == to);
-        if self.bits_fingerprint != to && !repeated {
-            self.switches.push(switch.clone());
-        }
+        self.switches.push(switch.clone());
         self.bits_fingerprint = to;
         switch
     }
@@ -124,8 +117,7 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let mut p = Provenance::new(Fingerprint(1));
         p.switch(7, Fingerprint(2));
-        p.switch(7, Fingerprint(2));
-        assert_eq!(p.switches.len(), 1);
+        assert_eq!((p.switches.len(), p.switches[0].from), (1, Fingerprint(1)));
         assert_eq!(p.bits_fingerprint, Fingerprint(2));
         p.write(&dir).unwrap();
         assert_eq!(Provenance::read(&dir).unwrap(), Some(p));
