@@ -220,22 +220,13 @@ fn episodes_are_deterministic() {
         let scene = Scene::load(scene).unwrap();
         let mut env = Scenario::new(scene.clone(), ant()).env(Mode::Training);
         let controls = shes::app::bench::random_controls(&ant(), 50, 9);
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut h = shes::hash::Fnv1a::new();
         env.reset(77);
         for c in &controls {
             let s = env.step(c);
-            for v in s
-                .obs
-                .iter()
-                .map(|x| x.to_bits())
-                .chain([s.reward.to_bits() as u32])
-            {
-                for b in v.to_le_bytes() {
-                    h = (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3);
-                }
-            }
+            h.f32s(s.obs).f64s(&[s.reward]);
         }
-        h
+        h.finish()
     };
     for scene in ["maze", "gather"] {
         assert_eq!(run(scene), run(scene), "{scene}");

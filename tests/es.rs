@@ -408,14 +408,7 @@ fn config_errors_name_the_field() {
 
 /// FNV-1a over the exact bits of some f32s.
 fn bits_hash(values: &[f32]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for v in values {
-        for b in v.to_bits().to_le_bytes() {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-    h
+    shes::hash::Fnv1a::new().f32s(values).finish()
 }
 
 /// Pins the exact bits of the noise table and of three generations of

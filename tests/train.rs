@@ -728,12 +728,7 @@ fn a_checkpoint_drawn_in_a_scene_it_does_not_fit_is_an_error() {
 
 /// FNV-1a of a file's bytes.
 fn file_hash(path: &Path) -> u64 {
-    std::fs::read(path)
-        .unwrap()
-        .iter()
-        .fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-            (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
-        })
+    shes::hash::fnv1a(&std::fs::read(path).unwrap())
 }
 
 /// The bytes of `latest.ckpt` after two tiny generations of each method and
