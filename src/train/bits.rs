@@ -33,8 +33,7 @@ use crate::sim::scene::Scene;
 /// The environment variable that stands in for the computed fingerprint.
 pub const OVERRIDE_VAR: &str = "SHES_BITS_FINGERPRINT";
 
-/// Env steps of the fixed episode: enough for the Ant to land, push on
-/// the floor and reach joint limits.
+/// Env steps of the fixed episode (4 s of simulated time).
 const STEPS: usize = 40;
 
 /// This process's bits fingerprint: [`OVERRIDE_VAR`] if set (an error if
@@ -80,7 +79,7 @@ fn fingerprint_on(physics: PhysicsConfig) -> Fingerprint {
     h.f32s(env.reset(3));
     let mut obs = Vec::new();
     for t in 0..STEPS {
-        // Fixed torques that swing the joints to their limits and back.
+        // Fixed torques, each joint's flipping every 8 steps.
         let controls: Vec<f64> = (0..n)
             .map(|k| if (t / 8 + k) % 3 == 0 { 1.0 } else { -0.6 })
             .collect();
