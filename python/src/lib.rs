@@ -21,13 +21,14 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
 
-use shes::app::cli::{self, Trained};
+use shes::app::cli;
 use shes::app::raster;
 use shes::env::{Env as RustEnv, Info, Mode, Scenario};
 use shes::rng::derive_seed;
 use shes::sim::physics::StaticBox;
 use shes::sim::robot::RobotFiles;
 use shes::sim::scene::Scene;
+use shes::train::Trained;
 use shes::train::{Outcome, learner::Actor};
 
 /// An error for Python, with its whole chain.
@@ -423,7 +424,7 @@ impl Policy {
         robot_params: Option<PathBuf>,
     ) -> PyResult<Policy> {
         let robot = given_robot(robot_urdf, robot_params)?;
-        let trained = cli::open_checkpoint(&path, robot).map_err(value_error)?;
+        let trained = Trained::open(&path, robot).map_err(value_error)?;
         // A checkpoint trained on other bits acts a little otherwise here
         // (a UserWarning, as `shes eval` warns); one from before checkpoints
         // recorded their bits loads quietly.
@@ -547,9 +548,10 @@ fn eval(
 ) -> PyResult<String> {
     let robot = given_robot(robot_urdf, robot_params)?;
     py.detach(|| -> anyhow::Result<String> {
-        let trained = cli::open_checkpoint(Path::new(&checkpoint), robot)?;
-        let report = cli::evaluate_checkpoint(&trained, episodes, seed, threads, None)?;
-        Ok(cli::eval_json(&trained, &report)?.to_string())
+        let trained = Trained::open(Path::new(&checkpoint), robot)?;
+        let pool = shes::es::evaluator::thread_pool(threads)?;
+        let report = pool.install(|| trained.evaluate(episodes, seed, None))?;
+        Ok(trained.eval_json(&report)?.to_string())
     })
     .map_err(value_error)
 }
@@ -563,7 +565,7 @@ fn export(
     robot_params: Option<PathBuf>,
 ) -> PyResult<String> {
     let robot = given_robot(robot_urdf, robot_params)?;
-    let trained = cli::open_checkpoint(&checkpoint, robot).map_err(value_error)?;
+    let trained = Trained::open(&checkpoint, robot).map_err(value_error)?;
     Ok(trained
         .learner
         .export(&trained.config.scene, &trained.state)

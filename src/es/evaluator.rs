@@ -28,6 +28,17 @@ pub trait Evaluator {
     fn items_done(&self) -> &AtomicU64;
 }
 
+/// A pool of `threads` worker threads (default: one per core), for
+/// [`Threads`] to run on under `pool.install`.
+pub fn thread_pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = threads {
+        anyhow::ensure!(n >= 1, "--threads must be at least 1");
+        b = b.num_threads(n);
+    }
+    Ok(b.build()?)
+}
+
 /// The current rayon pool; each thread keeps one worker (its env, its
 /// buffers) for the items it takes.
 #[derive(Default)]

@@ -255,11 +255,20 @@ impl TrainConfig {
             message: "expected key=value".into(),
         })?;
         let (key, value) = (key.trim(), value.trim());
+        let parsed = toml::from_str::<toml::Table>(&format!("v = {value}"))
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| toml::Value::String(value.to_string()));
+        self.set_value(key, parsed)
+    }
+
+    /// Sets `key` to a typed TOML value (a sweep file's `set` table).
+    pub fn set_value(&mut self, key: &str, value: toml::Value) -> Result<(), ConfigError> {
         let err = |message: String| ConfigError::Set {
             key: key.into(),
             message,
         };
-        let mut table: toml::Table = toml::from_str(&self.to_toml()).expect("round trip");
+        let mut table = self.to_table();
         if !table.contains_key(key) && !OPTIONAL_KEYS.contains(&key) {
             let mut keys: Vec<&str> = table.keys().map(String::as_str).collect();
             keys.extend(OPTIONAL_KEYS.iter().filter(|k| !table.contains_key(**k)));
@@ -269,15 +278,25 @@ impl TrainConfig {
                 keys.join(", ")
             )));
         }
-        let parsed = toml::from_str::<toml::Table>(&format!("v = {value}"))
-            .ok()
-            .and_then(|mut t| t.remove("v"))
-            .unwrap_or_else(|| toml::Value::String(value.to_string()));
-        table.insert(key.to_string(), parsed);
+        table.insert(key.to_string(), value);
         *self = toml::Value::Table(table)
             .try_into()
             .map_err(|e: toml::de::Error| err(e.message().to_string()))?;
         Ok(())
+    }
+
+    /// The config as a TOML table (its keys as `config.toml` writes them).
+    pub fn to_table(&self) -> toml::Table {
+        toml::from_str(&self.to_toml()).expect("round trip")
+    }
+
+    /// The first key, in name order, whose value differs between `self` and
+    /// `other` (`None`: the same settings).
+    pub fn first_difference(&self, other: &TrainConfig) -> Option<String> {
+        let (a, b) = (self.to_table(), other.to_table());
+        let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
+        keys.sort();
+        keys.into_iter().find(|k| a.get(*k) != b.get(*k)).cloned()
     }
 
     /// Checks the values; the error names the key.

@@ -29,6 +29,8 @@ pub mod flat;
 pub mod learner;
 pub mod plot;
 pub mod provenance;
+pub mod sweep;
+pub mod trained;
 
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -41,6 +43,7 @@ use serde::Serialize;
 
 pub use config::{Method, TrainConfig};
 pub use learner::{EvalReport, GenerationMetrics, Learner};
+pub use trained::Trained;
 
 use crate::env::Scenario;
 use crate::es::evaluator::{self, Evaluator};
@@ -119,6 +122,9 @@ pub struct Run {
     /// generation on these bits: written with the first checkpoint, so a
     /// session that trains nothing records nothing.
     pending_provenance: std::sync::Mutex<Option<Provenance>>,
+    /// The generations whose checkpoints are kept as `gen-NNNNNN.ckpt`
+    /// (a sweep's marks); `None`: every `checkpoint_every` and the last.
+    pub marks: Option<Vec<u64>>,
 }
 
 /// The robot of the run in `dir`: the files it recorded, or for a run made
@@ -223,6 +229,7 @@ impl Run {
             notice: None,
             bits_switch: None,
             pending_provenance: Default::default(),
+            marks: None,
         };
         if run.config.init_primitive.is_some() {
             // The seeded start, so that resuming never needs the seed file.
@@ -385,6 +392,7 @@ impl Run {
             notice: None,
             bits_switch: None,
             pending_provenance: Default::default(),
+            marks: None,
         })
     }
 
@@ -414,12 +422,14 @@ impl Run {
             p.write(&self.dir)?;
         }
         let dir = self.dir.join("checkpoints");
-        checkpoint::save(
-            &dir.join(format!("gen-{g:06}.ckpt")),
-            &bytes_config,
-            Some(self.bits),
-            &states,
-        )?;
+        if self.marks.as_ref().is_none_or(|m| m.contains(&g)) {
+            checkpoint::save(
+                &dir.join(format!("gen-{g:06}.ckpt")),
+                &bytes_config,
+                Some(self.bits),
+                &states,
+            )?;
+        }
         checkpoint::save(
             &dir.join("latest.ckpt"),
             &bytes_config,

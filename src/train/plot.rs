@@ -162,9 +162,32 @@ pub fn write(run: &Path) -> Result<()> {
 /// a band of ± one standard deviation across them, on the env steps all of
 /// its runs reached; a group of one run is its line.
 pub fn compare(groups: &[Vec<std::path::PathBuf>], key: &str, out: &Path) -> Result<()> {
+    let named: Vec<(String, Vec<std::path::PathBuf>)> = groups
+        .iter()
+        .map(|runs| {
+            let name = runs
+                .iter()
+                .map(|r| {
+                    r.file_name()
+                        .map_or(String::new(), |n| n.to_string_lossy().into_owned())
+                })
+                .collect::<Vec<_>>()
+                .join(", ");
+            (name, runs.clone())
+        })
+        .collect();
+    compare_named(&named, key, out)
+}
+
+/// [`compare`] of groups with names (a sweep's settings).
+pub fn compare_named(
+    groups: &[(String, Vec<std::path::PathBuf>)],
+    key: &str,
+    out: &Path,
+) -> Result<()> {
     let mut series = Vec::new();
     let mut summary = Vec::new();
-    for (g, runs) in groups.iter().enumerate() {
+    for (g, (name, runs)) in groups.iter().enumerate() {
         let colour = COLOURS[g % COLOURS.len()];
         let mut curves = Vec::new();
         for run in runs {
@@ -174,14 +197,6 @@ pub fn compare(groups: &[Vec<std::path::PathBuf>], key: &str, out: &Path) -> Res
             }
             curves.push(s);
         }
-        let name = runs
-            .iter()
-            .map(|r| {
-                r.file_name()
-                    .map_or(String::new(), |n| n.to_string_lossy().into_owned())
-            })
-            .collect::<Vec<_>>()
-            .join(", ");
         let (mean, band) = mean_and_band(&curves);
         if let Some(&(x, y)) = mean.last() {
             summary.push(format!("{name}: {y:.3} at {x:.1} M"));
@@ -196,7 +211,7 @@ pub fn compare(groups: &[Vec<std::path::PathBuf>], key: &str, out: &Path) -> Res
         let label = if curves.len() > 1 {
             format!("{name} (mean ± std of {})", curves.len())
         } else {
-            name
+            name.clone()
         };
         series.push(Series::line(&label, colour, mean));
     }

@@ -9,15 +9,15 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 
+mod sweep;
+
 use super::{bench, render, replay, trace};
 use crate::env::{Mode, Scenario};
-use crate::es::{EsState, checkpoint};
-use crate::hash::Fingerprint;
 use crate::hrl::ControllerKind;
 use crate::sim::physics::{Base, PhysicsConfig};
 use crate::sim::robot::{RobotFiles, RobotModel};
 use crate::sim::scene::Scene;
-use crate::train::{Learner, Method, NewBits, Outcome, Run, TrainConfig, learner};
+use crate::train::{Method, NewBits, Outcome, Run, TrainConfig, Trained, learner};
 
 /// `println!` that hands a closed stdout (`shes eval --json | head -c 1`)
 /// back as an error, where `println!` would panic; `main` exits quietly.
@@ -113,6 +113,10 @@ enum Command {
     /// Draw an episode top-down (SVG) or replay it in 3D (HTML): open-loop
     /// controls, or a trained checkpoint (with each goal its controller set).
     Render(RenderArgs),
+    /// Multi-seed experiments: train every (setting, seed) of a sweep file,
+    /// then report them over seeds.
+    #[command(subcommand)]
+    Sweep(sweep::SweepCommand),
     /// Measure throughput.
     Bench(BenchArgs),
     /// Write a checkpoint's trained policies as JSON (schema `shes-policy`,
@@ -346,90 +350,13 @@ fn extend(report: &mut Report, result: &impl serde::Serialize) -> Result<()> {
 }
 
 fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
-    let mut b = rayon::ThreadPoolBuilder::new();
-    if let Some(n) = threads {
-        if n == 0 {
-            bail!("--threads must be at least 1");
-        }
-        b = b.num_threads(n);
-    }
-    Ok(b.build()?)
+    crate::es::evaluator::thread_pool(threads)
 }
 
 fn read_controls(path: &Path, model: &RobotModel) -> Result<Vec<Vec<f64>>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     trace::parse_controls(&text, &path.display().to_string(), model.actuators.len())
-}
-
-/// A trained policy with what it needs to act.
-pub struct Trained {
-    pub config: TrainConfig,
-    pub world: Scenario,
-    pub learner: Box<dyn Learner>,
-    pub state: Vec<EsState>,
-    /// The bits it was trained on (`None`: a checkpoint from before
-    /// checkpoints recorded them).
-    pub bits: Option<Fingerprint>,
-}
-
-impl Trained {
-    /// A warning when this build's bits are not the checkpoint's: what it
-    /// does here is not quite what it did in training.
-    pub fn bits_warning(&self, path: &Path) -> Result<Option<String>> {
-        let now = crate::train::bits::current()?;
-        Ok(match self.bits {
-            Some(b) if b == now => None,
-            Some(b) => Some(format!(
-                "warning: {} was trained on bits {b}, this build computes {now} (its physics or \
-                 arithmetic differ): results may differ from training's",
-                path.display()
-            )),
-            None => Some(format!(
-                "note: {} records no bits fingerprint (written before checkpoints recorded one); \
-                 this build computes {now}",
-                path.display()
-            )),
-        })
-    }
-}
-
-/// A checkpoint with what it needs: its config (from the checkpoint), its
-/// scene (the run folder's scene.toml beside `checkpoints/`, else the config's).
-pub fn open_checkpoint(path: &Path, robot: Option<RobotFiles>) -> Result<Trained> {
-    let checkpoint::Checkpoint {
-        config: config_text,
-        bits,
-        states,
-    } = checkpoint::load(path)?;
-    let config = TrainConfig::from_file(&config_text, &format!("{} (its config)", path.display()))?;
-    config.validate()?;
-    // A checkpoint in a run folder's checkpoints/ uses the run's scene and
-    // robot files.
-    let run = path
-        .parent()
-        .and_then(Path::parent)
-        .filter(|run| run.join("config.toml").exists());
-    let run_scene = run.map(|r| r.join("scene.toml")).filter(|p| p.exists());
-    let scene = match run_scene {
-        Some(p) => Scene::parse(&std::fs::read_to_string(&p)?, &p.display().to_string())?,
-        None => Scene::load(&config.scene)?,
-    };
-    let robot = match run {
-        Some(r) => crate::train::run_robot(r, robot.as_ref())?,
-        None => robot.unwrap_or_else(RobotFiles::ant),
-    };
-    let world = config.scenario(scene, robot.model()?);
-    let learner = learner::build(&config, &world)?;
-    let state = learner::state_from(learner.as_ref(), states)
-        .map_err(|m| anyhow::anyhow!("{}: {m}", path.display()))?;
-    Ok(Trained {
-        config,
-        world,
-        learner,
-        state,
-        bits,
-    })
 }
 
 fn train(args: TrainArgs) -> Result<()> {
@@ -493,7 +420,7 @@ fn train_over_mpi(
     // Before rank 0 writes anything.
     // (A rank whose fingerprint override is malformed takes part as 0.)
     let bits = crate::train::bits::current();
-    mpi.agree_on_bits(bits.as_ref().map_or(Fingerprint(0), |b| *b))?;
+    mpi.agree_on_bits(bits.as_ref().map_or(crate::hash::Fingerprint(0), |b| *b))?;
     bits?;
     let made = (mpi.rank() == 0).then(|| open_or_create(args, cancel));
     let mut run = mpi.share_run(made, cancel.clone())?;
@@ -677,40 +604,9 @@ pub fn run() -> Result<()> {
         Command::Trace(args) => trace_controls(args),
         Command::Render(args) => render_episode(args),
         Command::Bench(args) => bench_verb(args),
+        Command::Sweep(command) => sweep::run(command),
         Command::Export(args) => export(args),
     }
-}
-
-/// The evaluation protocol on `trained`: `episodes` episodes from `seed`
-/// (default: the run's) on `threads` threads (default: all cores).
-pub fn evaluate_checkpoint(
-    trained: &Trained,
-    episodes: usize,
-    seed: Option<u64>,
-    threads: Option<usize>,
-    flags: Option<&learner::FixedFlags>,
-) -> Result<crate::train::EvalReport> {
-    anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
-    if flags.is_some() && !matches!(trained.world.scene, Scene::Flagrun(_)) {
-        bail!("--flags: only a Flagrun checkpoint walks to flags");
-    }
-    let Trained {
-        config,
-        world,
-        learner,
-        state,
-        ..
-    } = trained;
-    Ok(pool(threads)?.install(|| {
-        learner::evaluate(
-            learner.as_ref(),
-            world,
-            state,
-            episodes,
-            seed.unwrap_or(config.seed),
-            flags,
-        )
-    }))
 }
 
 /// A fixed-flags file: a header `episode,dx,dy`, then one row per flag,
@@ -770,23 +666,6 @@ fn read_physics(path: &Path) -> Result<PhysicsConfig> {
     Ok(config)
 }
 
-/// `shes eval --json`'s object: the report, the generation, env steps,
-/// scene, the bits it was evaluated on (`bits_fingerprint`) and those the
-/// checkpoint was trained on (`checkpoint_bits_fingerprint`, null if it
-/// records none).
-pub fn eval_json(
-    trained: &Trained,
-    report: &crate::train::EvalReport,
-) -> Result<serde_json::Value> {
-    let mut v = serde_json::to_value(report)?;
-    v["generation"] = trained.state[0].generation.into();
-    v["env_steps"] = trained.state[0].env_steps.into();
-    v["scene"] = trained.config.scene.clone().into();
-    v["bits_fingerprint"] = crate::train::bits::current()?.to_string().into();
-    v["checkpoint_bits_fingerprint"] = serde_json::to_value(trained.bits)?;
-    Ok(v)
-}
-
 /// `shes eval`: the evaluation protocol on a checkpoint, as text or JSON.
 fn eval(args: EvalArgs) -> Result<()> {
     let EvalArgs {
@@ -799,7 +678,7 @@ fn eval(args: EvalArgs) -> Result<()> {
         physics,
         robot,
     } = args;
-    let mut trained = open_checkpoint(&checkpoint, robot.given()?)?;
+    let mut trained = Trained::open(&checkpoint, robot.given()?)?;
     if let Some(warning) = trained.bits_warning(&checkpoint)? {
         eprintln!("{warning}");
     }
@@ -807,10 +686,10 @@ fn eval(args: EvalArgs) -> Result<()> {
         trained.world.physics = read_physics(&path)?;
     }
     let flags = flags.as_deref().map(read_flags).transpose()?;
-    let report = evaluate_checkpoint(&trained, episodes, seed, threads, flags.as_deref())?;
+    let report = pool(threads)?.install(|| trained.evaluate(episodes, seed, flags.as_deref()))?;
     let Trained { world, state, .. } = &trained;
     if json {
-        say!("{}", eval_json(&trained, &report)?);
+        say!("{}", trained.eval_json(&report)?);
     } else {
         let what = world.score_meaning();
         say!(
@@ -843,7 +722,7 @@ fn eval(args: EvalArgs) -> Result<()> {
 
 /// `shes export`: a checkpoint's policies as a `shes-policy` JSON file.
 fn export(args: ExportArgs) -> Result<()> {
-    let trained = open_checkpoint(&args.checkpoint, args.robot.given()?)?;
+    let trained = Trained::open(&args.checkpoint, args.robot.given()?)?;
     let doc = trained
         .learner
         .export(&trained.config.scene, &trained.state);
@@ -957,7 +836,7 @@ fn render_episode(args: RenderArgs) -> Result<()> {
                 mut learner,
                 mut state,
                 ..
-            } = open_checkpoint(&path, robot.given()?)?;
+            } = Trained::open(&path, robot.given()?)?;
             if let Some(s) = scene {
                 // Another scene: its networks must fit the checkpoint's.
                 world = config.scenario(Scene::load(&s)?, world.robot);

@@ -1,0 +1,817 @@
+//! Multi-seed experiments (`shes sweep`): a sweep file names settings (a
+//! config file plus overrides) and seeds; [`run`] trains each (setting,
+//! seed) in its own run folder, `DIR/SETTING/seed-S/`, always advancing the
+//! run furthest behind by one generation, so that the runs stay level
+//! whenever the sweep stops; [`report`] evaluates every mark checkpoint
+//! reached and summarises the settings over seeds.
+//!
+//! A sweep file:
+//!
+//! ```toml
+//! name = "table1-100m"
+//! generations = 157          # 157 x 640,000 = 100.5 M env steps
+//! marks = [50, 100, 157]     # generations kept as checkpoints and evaluated
+//! seeds = [1, 2, 3]
+//! eval_episodes = 50         # default 50
+//! eval_seed = 1000           # default 1000
+//! [setting.shes-gather]
+//! config = "../paper/shes-gather.toml"   # relative to this file's folder
+//! set = { lr = 0.02 }        # optional overrides, typed TOML values
+//! ```
+
+use std::collections::{BTreeMap, HashMap};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use serde::Deserialize;
+
+use super::{NewBits, Outcome, Run, TrainConfig, Trained};
+use crate::es::{NoiseTable, Threads};
+use crate::sim::robot::RobotFiles;
+
+/// The file as written; [`Sweep::load`] checks and resolves it.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SweepFile {
+    name: String,
+    generations: u64,
+    #[serde(default)]
+    marks: Vec<u64>,
+    seeds: Vec<u64>,
+    #[serde(default = "default_eval_episodes")]
+    eval_episodes: usize,
+    #[serde(default = "default_eval_seed")]
+    eval_seed: u64,
+    #[serde(default)]
+    setting: BTreeMap<String, SettingFile>,
+}
+
+fn default_eval_episodes() -> usize {
+    50
+}
+
+fn default_eval_seed() -> u64 {
+    1000
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SettingFile {
+    /// A config file, relative to the sweep file's folder (default: the
+    /// paper's defaults).
+    config: Option<PathBuf>,
+    #[serde(default)]
+    set: toml::Table,
+}
+
+/// A checked sweep: every setting's config resolved.
+#[derive(Debug)]
+pub struct Sweep {
+    /// The sweep file, as named.
+    pub file: PathBuf,
+    pub name: String,
+    /// The generation every run trains to.
+    pub generations: u64,
+    /// Generations whose checkpoints are kept (`gen-NNNNNN.ckpt`) and
+    /// evaluated, ascending; always ends with `generations`.
+    pub marks: Vec<u64>,
+    pub seeds: Vec<u64>,
+    pub eval_episodes: usize,
+    pub eval_seed: u64,
+    /// In name order.
+    pub settings: Vec<Setting>,
+}
+
+/// One setting: its name (its folder) and its config, the seed aside.
+#[derive(Debug)]
+pub struct Setting {
+    pub name: String,
+    pub config: TrainConfig,
+}
+
+/// One run of a sweep: a setting at a seed, in its folder.
+pub struct Planned<'a> {
+    pub setting: &'a Setting,
+    pub seed: u64,
+    pub dir: PathBuf,
+}
+
+impl Planned<'_> {
+    /// The run's config: the setting's, at this seed.
+    pub fn config(&self) -> TrainConfig {
+        TrainConfig {
+            seed: self.seed,
+            ..self.setting.config.clone()
+        }
+    }
+
+    /// `SETTING/seed-S`, as the run is shown.
+    pub fn label(&self) -> String {
+        format!("{}/seed-{}", self.setting.name, self.seed)
+    }
+}
+
+impl Sweep {
+    /// Reads and checks the sweep file at `path`: unknown keys, no settings,
+    /// an empty or repeated seed list, a mark of 0 or above `generations`, a
+    /// setting whose config file does not parse or whose values are bad:
+    /// each an error naming the file and the key.
+    pub fn load(path: &Path) -> Result<Sweep> {
+        let text = crate::fsutil::read_text(path)?;
+        Sweep::parse(&text, path)
+    }
+
+    /// [`Sweep::load`] of `text`, the contents of `path`.
+    pub fn parse(text: &str, path: &Path) -> Result<Sweep> {
+        let file = path.display();
+        let raw: SweepFile = toml::from_str(text).map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
+        folder_name(&raw.name).map_err(|m| anyhow::anyhow!("{file}: name: {m}"))?;
+        if raw.generations == 0 {
+            bail!("{file}: generations: must be at least 1");
+        }
+        if raw.seeds.is_empty() {
+            bail!("{file}: seeds: the list is empty; give at least one seed");
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        if let Some(s) = raw.seeds.iter().find(|s| !seen.insert(**s)) {
+            bail!("{file}: seeds: {s} is listed twice");
+        }
+        if let Some(m) = raw.marks.iter().find(|&&m| m == 0 || m > raw.generations) {
+            bail!(
+                "{file}: marks: {m} is not a generation the runs reach (1 to generations = {})",
+                raw.generations
+            );
+        }
+        if raw.eval_episodes == 0 {
+            bail!("{file}: eval_episodes: must be at least 1");
+        }
+        if raw.setting.is_empty() {
+            bail!(
+                "{file}: no settings: add at least one [setting.NAME] table (config = \"FILE.toml\", set = {{ ... }})"
+            );
+        }
+        let folder = path.parent().unwrap_or(Path::new(""));
+        let settings = raw
+            .setting
+            .into_iter()
+            .map(|(name, s)| Setting::resolve(name, s, folder, &file.to_string()))
+            .collect::<Result<Vec<_>>>()?;
+        let mut marks = raw.marks;
+        marks.push(raw.generations);
+        marks.sort_unstable();
+        marks.dedup();
+        Ok(Sweep {
+            file: path.to_path_buf(),
+            name: raw.name,
+            generations: raw.generations,
+            marks,
+            seeds: raw.seeds,
+            eval_episodes: raw.eval_episodes,
+            eval_seed: raw.eval_seed,
+            settings,
+        })
+    }
+
+    /// Where the runs go unless told: `runs/<name>`.
+    pub fn default_out(&self) -> PathBuf {
+        Path::new("runs").join(&self.name)
+    }
+
+    /// Every run, setting by setting, seed by seed, under `out`.
+    pub fn planned(&self, out: &Path) -> Vec<Planned<'_>> {
+        self.settings
+            .iter()
+            .flat_map(|setting| {
+                self.seeds.iter().map(move |&seed| Planned {
+                    setting,
+                    seed,
+                    dir: out.join(&setting.name).join(format!("seed-{seed}")),
+                })
+            })
+            .collect()
+    }
+}
+
+impl Setting {
+    /// The setting `name` of the sweep file `file` (in `folder`).
+    fn resolve(name: String, raw: SettingFile, folder: &Path, file: &str) -> Result<Setting> {
+        let key = format!("setting.{name}");
+        folder_name(&name).map_err(|m| anyhow::anyhow!("{file}: {key}: {m}"))?;
+        let mut config = match &raw.config {
+            Some(c) => {
+                let path = folder.join(c);
+                let text = crate::fsutil::read_text(&path)
+                    .with_context(|| format!("{file}: {key}.config"))?;
+                TrainConfig::from_file(&text, &path.display().to_string())
+                    .with_context(|| format!("{file}: {key}.config"))?
+            }
+            None => TrainConfig::default(),
+        };
+        for (k, v) in raw.set {
+            if k == "seed" {
+                bail!("{file}: {key}.set.seed: each run's seed comes from the sweep's seeds");
+            }
+            config
+                .set_value(&k, v)
+                .map_err(|e| anyhow::anyhow!("{file}: {key}.set: {e}"))?;
+        }
+        config
+            .validate()
+            .map_err(|e| anyhow::anyhow!("{file}: {key}: {e}"))?;
+        // The scene is read now, so that a bad one stops the sweep before
+        // any run folder is made.
+        let (text, scene_file) = crate::sim::scene::Scene::text(&config.scene)
+            .with_context(|| format!("{file}: {key}: scene"))?;
+        crate::sim::scene::Scene::parse(&text, &scene_file)
+            .with_context(|| format!("{file}: {key}: scene"))?;
+        Ok(Setting { name, config })
+    }
+}
+
+/// A name that is safe as one folder name.
+fn folder_name(name: &str) -> Result<(), String> {
+    let ok = !name.is_empty()
+        && !name.starts_with('.')
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+    match ok {
+        true => Ok(()),
+        false => Err(format!(
+            "{name:?} must be a folder name: letters, digits, '-', '_' and '.', not starting with '.'"
+        )),
+    }
+}
+
+/// How far [`run`] goes.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Stop at the first generation boundary after this many minutes.
+    pub minutes: Option<f64>,
+    /// No progress output.
+    pub quiet: bool,
+}
+
+/// How a sweep session ended.
+#[derive(Debug, PartialEq, Eq)]
+pub enum SweepOutcome {
+    /// Every run is at `generations`.
+    Finished,
+    /// `minutes` have passed.
+    OutOfTime,
+    /// Ctrl-C or SIGTERM: every run holds its last completed generation.
+    Interrupted,
+}
+
+/// Trains the sweep's runs under `out` on the current thread pool, until
+/// all reach `generations`, the time is up or `cancel` is raised.
+///
+/// Existing runs must hold the config the sweep resolves for them (an error
+/// names the first key that differs) and this build's bits; both are
+/// checked for every run before any run folder is made.
+pub fn run(
+    sweep: &Sweep,
+    out: &Path,
+    options: &RunOptions,
+    cancel: Arc<AtomicBool>,
+) -> Result<SweepOutcome> {
+    let started = Instant::now();
+    let planned = sweep.planned(out);
+    let mut runs: Vec<Option<Run>> = Vec::new();
+    for p in &planned {
+        runs.push(open_existing(sweep, p, &cancel)?);
+    }
+    // Every check has passed: only now is anything written.
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    crate::fsutil::write_atomically(
+        &out.join("sweep.toml"),
+        crate::fsutil::read_text(&sweep.file)?.as_bytes(),
+    )?;
+    let mut runs: Vec<Run> = runs
+        .into_iter()
+        .zip(&planned)
+        .map(|(run, p)| match run {
+            Some(run) => Ok(run),
+            None => Run::create(&p.dir, p.config(), &RobotFiles::ant(), cancel.clone()),
+        })
+        .collect::<Result<_>>()?;
+    for run in &mut runs {
+        run.marks = Some(sweep.marks.clone());
+    }
+    let mut progress = SweepProgress::new(sweep, &runs, options.quiet);
+    let deadline = options
+        .minutes
+        .map(|m| started + Duration::from_secs_f64((m * 60.0).max(0.0)));
+    let mut noise: HashMap<(usize, u64), NoiseTable> = HashMap::new();
+    let evaluator = Threads::default();
+    loop {
+        if cancel.load(Ordering::SeqCst) {
+            progress.finish();
+            return Ok(SweepOutcome::Interrupted);
+        }
+        if deadline.is_some_and(|d| Instant::now() >= d) {
+            progress.finish();
+            return Ok(SweepOutcome::OutOfTime);
+        }
+        // The run furthest behind; the first of those in sweep order.
+        let Some(i) = (0..runs.len())
+            .filter(|&i| runs[i].generation() < sweep.generations)
+            .min_by_key(|&i| (runs[i].generation(), i))
+        else {
+            progress.finish();
+            return Ok(SweepOutcome::Finished);
+        };
+        let run = &mut runs[i];
+        let key = (run.config.noise_table_size, run.config.noise_seed);
+        let table = noise
+            .entry(key)
+            .or_insert_with(|| NoiseTable::new(key.0, key.1));
+        progress.starting(&planned[i], run.generation() + 1);
+        let next = run.generation() + 1;
+        if run.train_until(next, table, &evaluator, true)? == Outcome::Interrupted {
+            progress.finish();
+            return Ok(SweepOutcome::Interrupted);
+        }
+        progress.done(&planned[i], run);
+    }
+}
+
+/// The run `p` if its folder holds one (checked against the sweep), else
+/// `None` (to be created).
+fn open_existing(sweep: &Sweep, p: &Planned, cancel: &Arc<AtomicBool>) -> Result<Option<Run>> {
+    let config_path = p.dir.join("config.toml");
+    if !config_path.exists() {
+        if p.dir.join("checkpoints").exists() {
+            bail!(
+                "{} has checkpoints but no config.toml: not a run folder the sweep can resume",
+                p.dir.display()
+            );
+        }
+        return Ok(None);
+    }
+    let text = crate::fsutil::read_text(&config_path)?;
+    let recorded = TrainConfig::from_file(&text, &config_path.display().to_string())?;
+    let wanted = p.config();
+    if let Some(key) = recorded.first_difference(&wanted) {
+        let (a, b) = (recorded.to_table(), wanted.to_table());
+        let show = |t: &toml::Table| t.get(&key).map_or("(unset)".into(), |v| v.to_string());
+        bail!(
+            "{}: key {key} is {} there, but {} resolves it to {} for setting {} (settings are \
+             never mixed: give the sweep another --out, or the setting another name)",
+            config_path.display(),
+            show(&a),
+            sweep.file.display(),
+            show(&b),
+            p.setting.name
+        );
+    }
+    Run::open(&p.dir, None, cancel.clone(), NewBits::Refuse).map(Some)
+}
+
+/// One progress display for the whole sweep: a bar on a terminal, a line
+/// per generation otherwise, nothing if quiet.
+struct SweepProgress {
+    bar: Option<indicatif::ProgressBar>,
+    plain: bool,
+    name: String,
+    total: u64,
+    done: u64,
+    /// Generations trained this session, and since when.
+    session: (u64, Instant),
+}
+
+impl SweepProgress {
+    fn new(sweep: &Sweep, runs: &[Run], quiet: bool) -> SweepProgress {
+        let total = sweep.generations * runs.len() as u64;
+        let done: u64 = runs
+            .iter()
+            .map(|r| r.generation().min(sweep.generations))
+            .sum();
+        let tty = std::io::stderr().is_terminal();
+        if !quiet {
+            eprintln!(
+                "sweep {}: {} runs ({} settings x {} seeds) to generation {}, {} of {} \
+                 generations done; marks {:?}",
+                sweep.name,
+                runs.len(),
+                sweep.settings.len(),
+                sweep.seeds.len(),
+                sweep.generations,
+                done,
+                total,
+                sweep.marks
+            );
+        }
+        let bar = (!quiet && tty).then(|| {
+            let bar = indicatif::ProgressBar::new(total);
+            bar.set_position(done);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:30} {percent}% of sweep {prefix} | {msg} | ETA {eta}",
+                )
+                .expect("a valid template"),
+            );
+            bar.set_prefix(sweep.name.clone());
+            bar
+        });
+        SweepProgress {
+            bar,
+            plain: !quiet && !tty,
+            name: sweep.name.clone(),
+            total,
+            done,
+            session: (0, Instant::now()),
+        }
+    }
+
+    fn starting(&self, p: &Planned, generation: u64) {
+        if let Some(bar) = &self.bar {
+            bar.set_message(format!("{} gen {generation} under way", p.label()));
+        }
+    }
+
+    fn done(&mut self, p: &Planned, run: &Run) {
+        self.done += 1;
+        self.session.0 += 1;
+        let per = self.session.1.elapsed().as_secs_f64() / self.session.0 as f64;
+        let eta = per * (self.total - self.done) as f64;
+        let what = format!(
+            "{} gen {} ({:.1} M env steps)",
+            p.label(),
+            run.generation(),
+            run.state[0].env_steps as f64 / 1e6
+        );
+        if let Some(bar) = &self.bar {
+            bar.set_position(self.done);
+            bar.set_message(what);
+        } else if self.plain {
+            eprintln!(
+                "sweep {}: {what} | {:.1}% of the sweep | ETA {}",
+                self.name,
+                100.0 * self.done as f64 / self.total.max(1) as f64,
+                duration(eta)
+            );
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.abandon();
+        }
+    }
+}
+
+/// Seconds as `1 h 05 min` or `42 s`.
+fn duration(s: f64) -> String {
+    let s = s.max(0.0).round() as u64;
+    match s {
+        0..60 => format!("{s} s"),
+        60..3600 => format!("{} min {:02} s", s / 60, s % 60),
+        _ => format!("{} h {:02} min", s / 3600, s % 3600 / 60),
+    }
+}
+
+/// One evaluation of a mark checkpoint, as cached in
+/// `RUN/eval-gen-NNNNNN.json`: `shes eval --json`'s object plus the
+/// protocol and the checkpoint's hash, so that a cache made otherwise is
+/// made again.
+pub fn eval_file(dir: &Path, generation: u64) -> PathBuf {
+    dir.join(format!("eval-gen-{generation:06}.json"))
+}
+
+/// A mark checkpoint's path.
+pub fn mark_checkpoint(dir: &Path, generation: u64) -> PathBuf {
+    dir.join(format!("checkpoints/gen-{generation:06}.ckpt"))
+}
+
+/// The evaluation of `checkpoint` by the sweep's protocol, from the cache
+/// in `cache` when it was made by the same protocol of the same bytes.
+fn evaluation(sweep: &Sweep, checkpoint: &Path, cache: &Path) -> Result<serde_json::Value> {
+    let bytes = std::fs::read(checkpoint)
+        .with_context(|| format!("cannot read {}", checkpoint.display()))?;
+    let hash = crate::hash::Fingerprint(crate::hash::fnv1a(&bytes)).to_string();
+    if let Ok(text) = std::fs::read_to_string(cache)
+        && let Ok(v) = serde_json::from_str::<serde_json::Value>(&text)
+        && v["eval_episodes"] == sweep.eval_episodes
+        && v["eval_seed"] == sweep.eval_seed
+        && v["checkpoint_hash"] == hash.as_str()
+    {
+        return Ok(v);
+    }
+    let trained = Trained::open(checkpoint, None)?;
+    let report = trained.evaluate(sweep.eval_episodes, Some(sweep.eval_seed), None)?;
+    let mut v = trained.eval_json(&report)?;
+    v["eval_episodes"] = sweep.eval_episodes.into();
+    v["eval_seed"] = sweep.eval_seed.into();
+    v["checkpoint_hash"] = hash.into();
+    crate::fsutil::write_atomically(cache, format!("{v:#}\n").as_bytes())?;
+    Ok(v)
+}
+
+/// One seed's evaluation at one mark.
+#[derive(Clone, Debug)]
+pub struct SeedResult {
+    pub seed: u64,
+    pub env_steps: u64,
+    /// `eval --json`'s `score`, and `score_best` where the scene has one.
+    pub score: f64,
+    pub score_best: Option<f64>,
+    /// Episodes ended early, of `eval_episodes`.
+    pub falls: u64,
+    /// MuJoCo's score_best (else score) of the same episodes, where
+    /// `RUN/mujoco-gen-NNNNNN.json` holds one (`tools/sweep_mujoco.py`).
+    pub mujoco: Option<f64>,
+}
+
+/// A setting at a mark: the seeds that reached it.
+#[derive(Clone, Debug)]
+pub struct MarkResult {
+    pub setting: String,
+    pub generation: u64,
+    pub seeds: Vec<SeedResult>,
+}
+
+/// Mean and standard error of the mean (0 for one value).
+pub fn mean_stderr(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    if v.len() < 2 {
+        return (mean, 0.0);
+    }
+    let var = v.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}
+
+/// Evaluates every mark checkpoint the runs under `out` have reached (on
+/// the current thread pool, cached per checkpoint), writes
+/// `out/report.md` and one SVG per eval metric, and returns the report's
+/// text with its results.
+pub fn report(sweep: &Sweep, out: &Path) -> Result<(String, Vec<MarkResult>)> {
+    let planned = sweep.planned(out);
+    let mut results = Vec::new();
+    for setting in &sweep.settings {
+        for &generation in &sweep.marks {
+            let mut seeds = Vec::new();
+            for p in planned.iter().filter(|p| p.setting.name == setting.name) {
+                let ckpt = mark_checkpoint(&p.dir, generation);
+                if !ckpt.exists() {
+                    continue;
+                }
+                let v = evaluation(sweep, &ckpt, &eval_file(&p.dir, generation))?;
+                seeds.push(SeedResult {
+                    seed: p.seed,
+                    env_steps: v["env_steps"].as_u64().unwrap_or(0),
+                    score: v["score"].as_f64().unwrap_or(f64::NAN),
+                    score_best: v["score_best"].as_f64(),
+                    falls: v["terminated"].as_u64().unwrap_or(0),
+                    mujoco: mujoco_score(&p.dir, generation)?,
+                });
+            }
+            results.push(MarkResult {
+                setting: setting.name.clone(),
+                generation,
+                seeds,
+            });
+        }
+    }
+    let text = report_text(sweep, out, &results);
+    crate::fsutil::write_atomically(&out.join("report.md"), text.as_bytes())?;
+    curves(sweep, out)?;
+    Ok((text, results))
+}
+
+/// MuJoCo's score of a mark's episodes, where the run folder holds one.
+fn mujoco_score(dir: &Path, generation: u64) -> Result<Option<f64>> {
+    let path = dir.join(format!("mujoco-gen-{generation:06}.json"));
+    if !path.exists() {
+        return Ok(None);
+    }
+    let v: serde_json::Value = serde_json::from_str(&crate::fsutil::read_text(&path)?)
+        .with_context(|| format!("{} is not JSON", path.display()))?;
+    let score = v["score_best"].as_f64().or(v["score"].as_f64());
+    match score {
+        Some(s) => Ok(Some(s)),
+        None => bail!("{}: no score_best or score", path.display()),
+    }
+}
+
+/// `report.md`: per setting and mark, the mean ± standard error over the
+/// seeds that reached it, then each seed's values.
+fn report_text(sweep: &Sweep, out: &Path, results: &[MarkResult]) -> String {
+    let has_best = results
+        .iter()
+        .any(|r| r.seeds.iter().any(|s| s.score_best.is_some()));
+    let has_mujoco = results
+        .iter()
+        .any(|r| r.seeds.iter().any(|s| s.mujoco.is_some()));
+    let mut t = format!(
+        "# Sweep `{}`\n\n`shes sweep report {} --out {}`: every mark checkpoint evaluated on {} \
+         episodes from evaluation seed {}, no action noise; mean ± standard error over the seeds \
+         that reached the mark.\n\n",
+        sweep.name,
+        sweep.file.display(),
+        out.display(),
+        sweep.eval_episodes,
+        sweep.eval_seed
+    );
+    let mut head = vec!["setting", "generation", "M env steps", "seeds"];
+    if has_best {
+        head.push("score_best");
+    }
+    head.push(if has_best { "final score" } else { "score" });
+    head.push("falls");
+    if has_mujoco {
+        head.push("MuJoCo");
+    }
+    table_head(&mut t, &head);
+    for r in results {
+        let mut row = vec![
+            r.setting.clone(),
+            r.generation.to_string(),
+            r.seeds
+                .first()
+                .map_or("—".into(), |s| format!("{:.1}", s.env_steps as f64 / 1e6)),
+            format!("{}/{}", r.seeds.len(), sweep.seeds.len()),
+        ];
+        if has_best {
+            row.push(mean_of(&r.seeds, |s| s.score_best, 2));
+        }
+        row.push(mean_of(&r.seeds, |s| Some(s.score), 2));
+        row.push(format!(
+            "{} of {}",
+            r.seeds.iter().map(|s| s.falls).sum::<u64>(),
+            r.seeds.len() * sweep.eval_episodes
+        ));
+        if has_mujoco {
+            row.push(mean_of(&r.seeds, |s| s.mujoco, 2));
+        }
+        table_row(&mut t, &row);
+    }
+    t.push_str("\n## Each seed\n\n");
+    let mut head = vec!["setting", "generation", "seed", "M env steps"];
+    if has_best {
+        head.push("score_best");
+    }
+    head.push(if has_best { "final score" } else { "score" });
+    head.push("falls");
+    if has_mujoco {
+        head.push("MuJoCo");
+    }
+    table_head(&mut t, &head);
+    for r in results {
+        for s in &r.seeds {
+            let mut row = vec![
+                r.setting.clone(),
+                r.generation.to_string(),
+                s.seed.to_string(),
+                format!("{:.1}", s.env_steps as f64 / 1e6),
+            ];
+            if let Some(b) = s.score_best {
+                row.push(format!("{b:.2}"));
+            }
+            row.push(format!("{:.2}", s.score));
+            row.push(s.falls.to_string());
+            if has_mujoco {
+                row.push(s.mujoco.map_or("—".into(), |m| format!("{m:.2}")));
+            }
+            table_row(&mut t, &row);
+        }
+    }
+    t
+}
+
+fn table_head(t: &mut String, head: &[&str]) {
+    t.push_str(&format!("| {} |\n", head.join(" | ")));
+    t.push_str(&format!("|{}\n", "---|".repeat(head.len())));
+}
+
+fn table_row(t: &mut String, row: &[String]) {
+    t.push_str(&format!("| {} |\n", row.join(" | ")));
+}
+
+/// `mean ± stderr` of `f` over the seeds that have it, to `digits`; `—`
+/// where none has.
+fn mean_of(seeds: &[SeedResult], f: impl Fn(&SeedResult) -> Option<f64>, digits: usize) -> String {
+    let v: Vec<f64> = seeds.iter().filter_map(f).collect();
+    if v.is_empty() {
+        return "—".into();
+    }
+    let (m, se) = mean_stderr(&v);
+    match v.len() {
+        1 => format!("{m:.digits$}"),
+        _ => format!("{m:.digits$} ± {se:.digits$}"),
+    }
+}
+
+/// `out/<metric>.svg` for each eval metric the runs' metrics hold: the
+/// training-time evaluations per setting, mean ± std across seeds.
+fn curves(sweep: &Sweep, out: &Path) -> Result<()> {
+    for key in ["eval_score_best", "eval_score"] {
+        let groups: Vec<(String, Vec<PathBuf>)> = sweep
+            .settings
+            .iter()
+            .map(|s| {
+                let runs = sweep
+                    .planned(out)
+                    .into_iter()
+                    .filter(|p| p.setting.name == s.name)
+                    .map(|p| p.dir)
+                    .filter(|d| {
+                        super::plot::Metrics::read(d).is_ok_and(|m| !m.series(key).is_empty())
+                    })
+                    .collect();
+                (s.name.clone(), runs)
+            })
+            .filter(|(_, runs): &(String, Vec<PathBuf>)| !runs.is_empty())
+            .collect();
+        if !groups.is_empty() {
+            super::plot::compare_named(&groups, key, &out.join(format!("{key}.svg")))?;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<Sweep> {
+        Sweep::parse(text, Path::new("configs/sweeps/test.toml"))
+    }
+
+    const GOOD: &str = r#"
+name = "t"
+generations = 4
+marks = [2]
+seeds = [1, 2]
+[setting.a]
+set = { policies = 8, hidden = [16] }
+[setting.b]
+config = "../paper/ses-gather.toml"
+"#;
+
+    #[test]
+    fn a_sweep_resolves_each_setting_once() {
+        let s = parse(GOOD).unwrap();
+        assert_eq!(s.marks, vec![2, 4], "the last generation is a mark");
+        assert_eq!((s.eval_episodes, s.eval_seed), (50, 1000));
+        assert_eq!(s.settings[0].config.policies, 8);
+        assert_eq!(s.settings[0].config.hidden, vec![16]);
+        assert_eq!(s.settings[1].config.method, crate::train::Method::Es);
+        let planned = s.planned(Path::new("out"));
+        let dirs: Vec<_> = planned.iter().map(|p| p.dir.clone()).collect();
+        assert_eq!(dirs[1], Path::new("out/a/seed-2"));
+        assert_eq!(dirs[2], Path::new("out/b/seed-1"));
+        assert_eq!(planned[3].config().seed, 2);
+    }
+
+    #[test]
+    fn bad_sweeps_name_the_file_and_key() {
+        let cases = [
+            (GOOD.replace("seeds = [1, 2]", "seeds = []"), "seeds"),
+            (GOOD.replace("seeds = [1, 2]", "seeds = [1, 1]"), "seeds"),
+            (GOOD.replace("marks = [2]", "marks = [5]"), "marks"),
+            (GOOD.replace("marks = [2]", "mark = [2]"), "mark"),
+            (GOOD.replace("policies = 8", "policy = 8"), "setting.a.set"),
+            (
+                GOOD.replace("policies = 8", "seed = 8"),
+                "setting.a.set.seed",
+            ),
+            (GOOD.replace("policies = 8", "policies = 6"), "policies"),
+            (GOOD.replace("ses-gather", "missing"), "setting.b.config"),
+            (
+                GOOD.replace("[setting.a]", "[setting.\"a/b\"]"),
+                "setting.a/b",
+            ),
+            (GOOD.replace("name = \"t\"", "name = \"\""), "name"),
+            (
+                "name = \"t\"\ngenerations = 4\nseeds = [1]\n".to_string(),
+                "no settings",
+            ),
+        ];
+        for (text, key) in cases {
+            let e = format!("{:#}", parse(&text).unwrap_err());
+            assert!(e.contains("configs/sweeps/test.toml"), "{e}");
+            assert!(e.contains(key), "{key}: {e}");
+        }
+    }
+
+    #[test]
+    fn standard_error_over_seeds() {
+        let (m, se) = mean_stderr(&[1.0, 2.0, 3.0]);
+        assert_eq!(m, 2.0);
+        assert!((se - (1.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        assert_eq!(mean_stderr(&[5.0]), (5.0, 0.0));
+    }
+
+    #[test]
+    fn durations_read_plainly() {
+        assert_eq!(duration(42.4), "42 s");
+        assert_eq!(duration(125.0), "2 min 05 s");
+        assert_eq!(duration(3900.0), "1 h 05 min");
+    }
+}
