@@ -313,6 +313,32 @@ fn interrupt_and_resume(signal: &str, code: i32) {
         a == b,
         "{signal}: interrupted + resumed differs from straight"
     );
+    tensorboard_equals_metrics(&killed);
+}
+
+/// The run's TensorBoard file holds each metrics line once: its numeric
+/// keys at its env steps.
+fn tensorboard_equals_metrics(run: &Path) {
+    let files: Vec<PathBuf> = std::fs::read_dir(run.join("tb"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(files.len(), 1, "{files:?}");
+    let events = shes::train::tensorboard::read(&files[0]).unwrap();
+    let mut expected = Vec::new();
+    for line in metrics(run) {
+        let step = line["env_steps"].as_u64().unwrap();
+        let mut values: Vec<(u64, String, f32)> = line
+            .as_object()
+            .unwrap()
+            .iter()
+            .filter_map(|(k, v)| Some((step, shes::train::tensorboard::tag(k), v.as_f64()? as f32)))
+            .collect();
+        values.sort_by(|a, b| a.1.cmp(&b.1));
+        expected.extend(values);
+    }
+    assert!(expected.len() > 20);
+    assert_eq!(events, expected);
 }
 
 /// With goals 1 m away in one of four diagonal directions (controller

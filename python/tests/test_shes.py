@@ -199,6 +199,27 @@ def test_train_and_eval_from_python(tmp_path):
     assert not (tmp_path / "bad").exists()
 
 
+def test_tensorboard_reads_every_metric_as_metrics_jsonl_has_it(tmp_path):
+    """TensorBoard's own reader, on a run trained, then resumed."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    run = shes.train(TINY, out=tmp_path / "run", generations=2, threads=1)
+    shes.train(resume=run, generations=3)
+    lines = [json.loads(l) for l in (run / "metrics.jsonl").read_text().splitlines()]
+    acc = EventAccumulator(str(run / "tb"), size_guidance={"scalars": 0})
+    acc.Reload()
+    expected = {}
+    for line in lines:
+        for key, value in line.items():
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
+                tag = "eval/" + key[5:] if key.startswith("eval_") else "train/" + key
+                expected.setdefault(tag, []).append((line["env_steps"], float(np.float32(value))))
+    assert "eval/score" in expected and "train/primitive_fitness_mean" in expected
+    assert sorted(acc.Tags()["scalars"]) == sorted(expected)
+    for tag, points in expected.items():
+        assert [(e.step, e.value) for e in acc.Scalars(tag)] == points, tag
+
+
 def test_a_policy_trained_on_other_bits_loads_with_a_warning(tmp_path, monkeypatch):
     run = shes.train(TINY, out=tmp_path / "run", generations=1, threads=1)
     ckpt = run / "checkpoints/latest.ckpt"

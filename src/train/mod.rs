@@ -13,7 +13,9 @@
 //!   at the end, `checkpoints/latest.ckpt` always the newest. A checkpoint's
 //!   bytes depend only on the config, seed and generation (never the clock or
 //!   the thread count), so two identical runs write identical files;
-//! - `learning_curve.svg` at the end (`shes plot RUN` redraws it).
+//! - `learning_curve.svg` at the end (`shes plot RUN` redraws it);
+//! - `tb/events.out.tfevents.<time>.shes`: the metrics for TensorBoard
+//!   ([`tensorboard`]), rebuilt from `metrics.jsonl` by each session.
 //!
 //! Ctrl-C (SIGINT) or SIGTERM stops the generation in flight, writes
 //! `latest.ckpt` of the last completed one and exits with 130 (143);
@@ -30,6 +32,7 @@ pub mod learner;
 pub mod plot;
 pub mod provenance;
 pub mod sweep;
+pub mod tensorboard;
 pub mod trained;
 
 use std::io::{IsTerminal, Write};
@@ -475,8 +478,10 @@ impl Run {
         quiet: bool,
     ) -> Result<Outcome> {
         let quiet = quiet || !self.writes;
+        let mut tb = None;
         if self.writes {
             self.trim_metrics()?;
+            tb = Some(tensorboard::Writer::rebuild(&self.dir)?);
         }
         let start_generation = self.generation();
         if start_generation >= generations {
@@ -528,6 +533,9 @@ impl Run {
             writeln!(metrics, "{}", serde_json::to_string(&line)?)
                 .and_then(|_| metrics.flush())
                 .context("cannot write metrics.jsonl")?;
+            if let Some(tb) = tb.as_mut() {
+                tb.append(&serde_json::to_value(&line)?)?;
+            }
             let g = self.generation();
             if g.is_multiple_of(self.config.checkpoint_every.max(1)) || g == generations {
                 self.checkpoint()?;
