@@ -235,6 +235,19 @@ fn the_report_gives_what_eval_gives_and_caches_it() {
     for (path, text) in cached {
         assert_eq!(std::fs::read_to_string(path).unwrap(), text);
     }
+    // The MuJoCo column, from what tools/sweep_mujoco.py writes.
+    assert!(!report.contains("MuJoCo"));
+    for (seed, best) in [(1, 0.5), (2, 1.5)] {
+        let path = out.join(format!("gather/seed-{seed}/mujoco-gen-000002.json"));
+        std::fs::write(path, format!("{{\"score\": 0.0, \"score_best\": {best}}}")).unwrap();
+    }
+    let report = String::from_utf8(ok(sweep(&["report"], &file, &out)).stdout).unwrap();
+    let summary = report
+        .lines()
+        .find(|l| l.starts_with("| gather | 2 | 0.0 | 2/2 |"))
+        .unwrap();
+    assert!(summary.ends_with("| 1.00 ± 0.50 |"), "{summary}");
+    assert!(report.contains("| MuJoCo score_best |"));
 }
 
 #[test]

@@ -625,7 +625,11 @@ fn report_text(sweep: &Sweep, out: &Path, results: &[MarkResult]) -> String {
     head.push(if has_best { "final score" } else { "score" });
     head.push("falls");
     if has_mujoco {
-        head.push("MuJoCo");
+        head.push(if has_best {
+            "MuJoCo score_best"
+        } else {
+            "MuJoCo score"
+        });
     }
     table_head(&mut t, &head);
     for r in results {
@@ -659,7 +663,11 @@ fn report_text(sweep: &Sweep, out: &Path, results: &[MarkResult]) -> String {
     head.push(if has_best { "final score" } else { "score" });
     head.push("falls");
     if has_mujoco {
-        head.push("MuJoCo");
+        head.push(if has_best {
+            "MuJoCo score_best"
+        } else {
+            "MuJoCo score"
+        });
     }
     table_head(&mut t, &head);
     for r in results {

@@ -1,0 +1,85 @@
+#!/usr/bin/env python3
+"""The MuJoCo column of a sweep's report: each run's final checkpoint,
+exported (`shes export`) and run in MuJoCo Euler on the sweep's evaluation
+episodes (tools/mujoco_rollout.py).
+
+    python3 tools/sweep_mujoco.py configs/sweeps/table1-100m.toml \
+        --out docs/runs/table1-100m [--shes target/release/shes] [--all-marks]
+
+Writes RUN/mujoco-gen-NNNNNN.json (mujoco_rollout.py's report, with the
+protocol and the checkpoint's SHA-256, so a second call skips what is done);
+`shes sweep report` shows its score_best (else score) beside shes's. Gather
+needs the shes Python package (`pip install ./python`) for its apples and
+bombs, and `pip install mujoco`.
+"""
+import argparse
+import hashlib
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import tomllib
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def runs(sweep, out):
+    for setting in sorted(sweep["setting"]):
+        for seed in sweep["seeds"]:
+            yield setting, seed, os.path.join(out, setting, f"seed-{seed}")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("sweep")
+    ap.add_argument("--out", help="where the runs are (default: runs/<name>)")
+    ap.add_argument("--shes", default="target/release/shes")
+    ap.add_argument("--all-marks", action="store_true",
+                    help="every mark checkpoint, not only the final one")
+    args = ap.parse_args()
+    with open(args.sweep, "rb") as f:
+        sweep = tomllib.load(f)
+    out = args.out or os.path.join("runs", sweep["name"])
+    episodes = sweep.get("eval_episodes", 50)
+    seed = sweep.get("eval_seed", 1000)
+    marks = sorted(set(sweep.get("marks", [])) | {sweep["generations"]})
+    if not args.all_marks:
+        marks = [sweep["generations"]]
+    done = 0
+    for setting, run_seed, run in runs(sweep, out):
+        for g in marks:
+            ckpt = os.path.join(run, "checkpoints", f"gen-{g:06d}.ckpt")
+            if not os.path.exists(ckpt):
+                continue
+            target = os.path.join(run, f"mujoco-gen-{g:06d}.json")
+            digest = hashlib.sha256(open(ckpt, "rb").read()).hexdigest()
+            protocol = {"eval_episodes": episodes, "eval_seed": seed, "checkpoint_sha256": digest}
+            if os.path.exists(target):
+                old = json.load(open(target))
+                if all(old.get(k) == v for k, v in protocol.items()):
+                    continue
+            with tempfile.TemporaryDirectory() as tmp:
+                policy = os.path.join(tmp, "policy.json")
+                subprocess.run([args.shes, "export", "--checkpoint", ckpt, "--out", policy],
+                               check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                cmd = [sys.executable, os.path.join(HERE, "mujoco_rollout.py"), policy,
+                       "--seed", str(seed), "--episodes", str(episodes), "--integrator", "euler",
+                       "--urdf", os.path.join(run, "robot.urdf"),
+                       "--params", os.path.join(run, "robot.toml")]
+                report = json.loads(subprocess.run(cmd, check=True, capture_output=True,
+                                                   text=True).stdout)
+            report.update(protocol)
+            report["generation"] = g
+            with open(target + ".tmp", "w") as f:
+                json.dump(report, f, indent=2, sort_keys=True)
+                f.write("\n")
+            os.replace(target + ".tmp", target)
+            done += 1
+            best = report.get("score_best", report.get("score"))
+            print(f"{setting}/seed-{run_seed} gen {g}: MuJoCo {best:.3f} -> {target}", file=sys.stderr)
+    print(f"{done} checkpoint(s) run in MuJoCo", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
