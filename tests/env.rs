@@ -29,10 +29,26 @@ fn gather_scene(text: &str) -> shes::sim::scene::GatherScene {
 }
 
 #[test]
-fn envs_are_send() {
-    fn is_send<T: Send>() {}
-    is_send::<AntMaze>();
-    is_send::<AntGather>();
+fn an_env_moved_to_another_thread_steps_as_it_does_here() {
+    // Workers build envs on one thread and step them on others: nothing in
+    // an env may depend on the thread it runs on.
+    let rollout = |mut env: Box<dyn Env>| -> Vec<u32> {
+        let mut obs = env.reset(3).to_vec();
+        for t in 0..30 {
+            let action: Vec<f64> = (0..env.action_size())
+                .map(|j| (0.3 * t as f64 + j as f64).sin())
+                .collect();
+            obs = env.step(&action).obs.to_vec();
+        }
+        obs.iter().map(|x| x.to_bits()).collect()
+    };
+    for name in ["maze", "gather", "flagrun", "ant"] {
+        let make = || Scenario::new(Scene::load(name).unwrap(), ant()).env(Mode::Training);
+        let here = rollout(make());
+        let env = make();
+        let there = std::thread::spawn(move || rollout(env)).join().unwrap();
+        assert_eq!(here, there, "{name}");
+    }
 }
 
 #[test]
@@ -418,12 +434,20 @@ fn python_reference_rollouts_are_current() {
         );
     }
     let text = serde_json::to_string(&serde_json::Value::Object(scenes)).unwrap() + "\n";
+    let committed = std::fs::read_to_string(&path).unwrap_or_default();
+    if committed == text {
+        return;
+    }
+    // Regenerating still fails this run: a moved reference is a change to
+    // commit with its reason, never a silent pass.
     if std::env::var_os("SHES_REGENERATE").is_some() {
         std::fs::write(&path, &text).unwrap();
+        panic!(
+            "rewrote {}: the envs moved; commit it and say why",
+            path.display()
+        );
     }
-    let committed = std::fs::read_to_string(&path).unwrap_or_default();
-    assert!(
-        committed == text,
+    panic!(
         "{} is not what the envs give now: if the change is meant, regenerate it \
          (SHES_REGENERATE=1 cargo test --release --test env python_reference) and say why",
         path.display()

@@ -2,6 +2,7 @@
 //!
 //! - [`cli`]: the command line, one validated configuration per verb;
 //! - [`bench`]: throughput measurements (`shes bench`);
+//! - [`episode`]: one episode recorded (path, goals, objects, link poses);
 //! - [`render`]: top-down SVG pictures of episodes;
 //! - [`replay`]: 3D replays of episodes, one self-contained HTML file each;
 //! - [`raster`]: top-down RGB frames of an env (Python's `rgb_array`);
@@ -10,6 +11,7 @@
 
 pub mod bench;
 pub mod cli;
+pub mod episode;
 pub mod raster;
 pub mod render;
 pub mod replay;

@@ -4,131 +4,8 @@
 
 use std::fmt::Write as _;
 
-use super::replay::{Film, Filmed};
-use crate::env::gather::Object;
-use crate::env::{Env, Mode, Scenario};
-use crate::es::EsState;
-use crate::hrl::GoalSet;
-use crate::sim::physics::StaticBox;
-use crate::sim::scene::Scene;
+use super::episode::EpisodeRecord;
 use crate::train::chart::escape;
-use crate::train::learner::{Learner, Recording};
-
-/// What a picture shows of one episode.
-#[derive(Clone, Debug, Default)]
-pub struct EpisodeRecord {
-    pub title: String,
-    pub walls: Vec<StaticBox>,
-    /// Torso (x, y) at reset and after every step.
-    pub path: Vec<[f64; 2]>,
-    pub targets: Vec<[f64; 2]>,
-    /// Drawn as a circle around each target (the maze's success radius).
-    pub target_radius: Option<f64>,
-    pub objects: Vec<Object>,
-    pub goals: Vec<GoalSet>,
-    pub total_reward: f64,
-    pub steps: u64,
-    /// The link poses, for a 3D replay.
-    pub film: Film,
-}
-
-/// Runs one episode of `scenario` from `seed`, `drive` choosing the
-/// actions (and filling the record's path, goals, reward and steps), and
-/// returns what a picture shows of it.
-pub fn record_episode(
-    scenario: &Scenario,
-    seed: u64,
-    mode: Mode,
-    drive: impl FnOnce(&mut dyn Env, u64, &mut EpisodeRecord),
-) -> EpisodeRecord {
-    let scene = &scenario.scene;
-    let mut record = EpisodeRecord {
-        walls: scene.walls(),
-        ..EpisodeRecord::default()
-    };
-    let film = Film::new(&scenario.robot, &scenario.physics);
-    let mut env = Filmed::new(scenario.env(mode), film);
-    drive(&mut env, seed, &mut record);
-    record.targets = env.targets();
-    record.objects = env.objects().to_vec();
-    record.film = env.take();
-    let steps = plural(record.steps as usize, "step");
-    record.title = match scene {
-        Scene::Maze(m) => {
-            record.target_radius = Some(m.evaluation.success_radius);
-            let last = record.path.last().copied().unwrap_or_default();
-            let d = crate::env::distance_2d(last, record.targets[0]);
-            format!("Ant Maze, seed {seed}: {steps}, final distance to target {d:.2} m")
-        }
-        Scene::Gather(_) => {
-            let eaten = |apple: bool| {
-                let o = &record.objects;
-                o.iter()
-                    .filter(|o| o.apple == apple && o.eaten_at.is_some())
-                    .count()
-            };
-            let (apples, bombs) = (plural(eaten(true), "apple"), plural(eaten(false), "bomb"));
-            format!("Ant Gather, seed {seed}: {steps}, {apples}, {bombs}")
-        }
-        Scene::Open(_) => {
-            let x = record.path.last().map_or(0.0, |p| p[0]);
-            format!("Ant on an open floor, seed {seed}: {steps}, {x:.2} m along +x")
-        }
-        Scene::Flagrun(_) => {
-            record.target_radius = Some(crate::env::goal::REACH_RADIUS);
-            let flags = plural(record.targets.len(), "flag");
-            format!("Ant Flagrun, seed {seed}: {steps}, {flags}")
-        }
-    };
-    record
-}
-
-/// A driver for [`record_episode`]: the trained policies of `state`.
-pub fn trained<'a>(
-    learner: &'a dyn Learner,
-    state: &'a [EsState],
-) -> impl FnOnce(&mut dyn Env, u64, &mut EpisodeRecord) + 'a {
-    move |env, seed, record| {
-        let mut recording = Recording::default();
-        let (end, _) = learner.play(state, env, seed, Some(&mut recording));
-        record.path = recording.path;
-        record.goals = recording.goals;
-        record.steps = end.steps;
-        record.total_reward = end.env_return;
-    }
-}
-
-/// "1 apple", "2 apples".
-pub fn plural(n: usize, noun: &str) -> String {
-    if n == 1 {
-        format!("1 {noun}")
-    } else {
-        format!("{n} {noun}s")
-    }
-}
-
-/// A driver for [`record_episode`]: open-loop `controls`, one row per step,
-/// zeros once they run out, until the episode ends.
-pub fn open_loop(controls: &[Vec<f64>]) -> impl FnOnce(&mut dyn Env, u64, &mut EpisodeRecord) + '_ {
-    move |env, seed, record| {
-        let zeros = vec![0.0; env.action_size()];
-        env.reset(seed);
-        let (torso, _) = env.torso_pose();
-        record.path.push([torso[0], torso[1]]);
-        loop {
-            let action = controls
-                .get(record.steps as usize)
-                .map_or(zeros.as_slice(), |c| c.as_slice());
-            let step = env.step(action);
-            record.total_reward += step.reward;
-            record.steps += 1;
-            record.path.push([step.info.torso[0], step.info.torso[1]]);
-            if step.terminated || step.truncated {
-                break;
-            }
-        }
-    }
-}
 
 /// The SVG text of a record.
 pub fn svg(record: &EpisodeRecord) -> String {
@@ -355,6 +232,10 @@ fn legend(s: &mut String, record: &EpisodeRecord, px: f64, top: f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::app::episode::Film;
+    use crate::env::gather::Object;
+    use crate::hrl::GoalSet;
+    use crate::sim::physics::StaticBox;
 
     #[test]
     fn draws_every_part() {

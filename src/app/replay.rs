@@ -9,126 +9,17 @@
 //! would carry and we would have to keep up to date. The file works
 //! offline and holds no network reference.
 //!
-//! [`Filmed`] is the env wrapper that records the poses, so any driver of
-//! an env (a trained policy, open-loop controls) can be filmed.
+//! The poses come from [`super::episode::Filmed`], the env wrapper that
+//! records them, so any driver of an env can be filmed.
 
 use serde_json::{Value, json};
 
-use super::render::EpisodeRecord;
-use crate::env::{Env, Step};
-use crate::sim::physics::{LinkPose, PhysicsConfig};
-use crate::sim::robot::{RobotModel, Shape};
+use super::episode::EpisodeRecord;
+use crate::sim::robot::Shape;
 
 /// The viewer, with `/*EPISODE*/` where the episode's JSON goes and
 /// `<!--TITLE-->` for the page title.
 const VIEWER: &str = include_str!("replay.html");
-
-/// What a 3D replay shows of an episode besides the top-down record.
-#[derive(Clone, Debug, Default)]
-pub struct Film {
-    /// The robot's collision shapes, each with its link's index.
-    pub shapes: Vec<(usize, Shape)>,
-    pub links: usize,
-    /// Seconds of simulated time per env step.
-    pub step_seconds: f64,
-    /// Every link's pose at reset and after every step, frame by frame.
-    pub poses: Vec<LinkPose>,
-    /// Each step's reward.
-    pub rewards: Vec<f64>,
-    /// The env's targets from the frame they first hold: a row each time
-    /// they change (Flagrun's flags appear one by one).
-    pub targets: Vec<(usize, Vec<[f64; 2]>)>,
-}
-
-impl Film {
-    /// An empty film of `robot` stepped with `physics`.
-    pub fn new(robot: &RobotModel, physics: &PhysicsConfig) -> Film {
-        let shapes = robot
-            .links
-            .iter()
-            .enumerate()
-            .flat_map(|(i, link)| link.shapes.iter().map(move |s| (i, s.clone())))
-            .collect();
-        Film {
-            shapes,
-            links: robot.links.len(),
-            step_seconds: physics.timestep * physics.frame_skip as f64,
-            ..Film::default()
-        }
-    }
-
-    /// Frames recorded: one at reset and one after every step.
-    pub fn frames(&self) -> usize {
-        self.poses.len() / self.links.max(1)
-    }
-
-    fn clear(&mut self) {
-        self.poses.clear();
-        self.rewards.clear();
-        self.targets.clear();
-    }
-
-    /// Records `env` as it is now: one frame.
-    fn capture(&mut self, env: &dyn Env) {
-        let frame = self.frames();
-        env.push_link_poses(&mut self.poses);
-        let targets = env.targets();
-        if self.targets.last().is_none_or(|(_, last)| *last != targets) {
-            self.targets.push((frame, targets));
-        }
-    }
-}
-
-/// An env that films itself: a frame after reset and after every step.
-///
-/// A frame is taken lazily, when the next step begins or when the film is
-/// taken, because `reset` and `step` hand out the env's borrowed
-/// observation and the state cannot be read while it is held.
-pub struct Filmed {
-    pub env: Box<dyn Env>,
-    film: Film,
-    pending: bool,
-}
-
-impl Filmed {
-    pub fn new(env: Box<dyn Env>, film: Film) -> Filmed {
-        Filmed {
-            env,
-            film,
-            pending: false,
-        }
-    }
-
-    /// The film of the episode so far.
-    pub fn take(&mut self) -> Film {
-        self.flush();
-        std::mem::take(&mut self.film)
-    }
-
-    fn flush(&mut self) {
-        if self.pending {
-            self.film.capture(self.env.as_ref());
-            self.pending = false;
-        }
-    }
-}
-
-impl Env for Filmed {
-    crate::env::forward_env_queries!();
-
-    fn reset(&mut self, seed: u64) -> &[f32] {
-        self.film.clear();
-        self.pending = true;
-        self.env.reset(seed)
-    }
-    fn step(&mut self, action: &[f64]) -> Step<'_> {
-        self.flush();
-        let step = self.env.step(action);
-        self.film.rewards.push(step.reward);
-        self.pending = true;
-        step
-    }
-}
 
 /// The replay page of `record`.
 pub fn html(record: &EpisodeRecord) -> String {
@@ -248,8 +139,9 @@ fn base64(bytes: &[u8]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::app::render;
-    use crate::env::{Mode, Scenario};
+    use crate::app::episode::{self, Film, Filmed};
+    use crate::env::{Env, Mode, Scenario};
+    use crate::sim::robot::RobotModel;
     use crate::sim::scene::Scene;
 
     #[test]
@@ -302,8 +194,12 @@ mod tests {
         let robot = RobotModel::ant().unwrap();
         let scenario = Scenario::new(Scene::load("gather").unwrap(), robot);
         let controls = vec![vec![0.3; 8]; 10];
-        let record =
-            render::record_episode(&scenario, 1, Mode::Evaluation, render::open_loop(&controls));
+        let record = episode::record_episode(
+            &scenario,
+            1,
+            Mode::Evaluation,
+            episode::open_loop(&controls),
+        );
         let page = html(&record);
         assert!(page.starts_with("<!doctype html>"));
         assert!(!page.contains("/*EPISODE*/") && !page.contains("<!--TITLE-->"));

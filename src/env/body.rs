@@ -4,6 +4,7 @@ use rand::{RngExt, rngs::Xoshiro256PlusPlus};
 
 use crate::rng::standard_normal;
 use crate::sim::physics::{Base, LinkPose, PhysicsConfig, PhysicsError, StaticBox, World};
+use crate::sim::randomize::Randomization;
 use crate::sim::robot::RobotModel;
 use crate::sim::scene::Start;
 
@@ -14,6 +15,9 @@ pub const QVEL_CLAMP: f64 = 10.0;
 pub struct AntBody {
     robot: RobotModel,
     physics: PhysicsConfig,
+    /// How far each episode's robot and physics are drawn from the nominal
+    /// ones (off unless set: evaluation never randomises).
+    randomize: Randomization,
     walls: Vec<StaticBox>,
     world: World,
     pub qpos: Vec<f64>,
@@ -28,9 +32,15 @@ impl AntBody {
             qvel: vec![0.0; robot.nv()],
             robot,
             physics,
+            randomize: Randomization::default(),
             walls,
             world,
         }
+    }
+
+    /// Draws each episode's robot and physics from `randomize` at reset.
+    pub fn set_randomization(&mut self, randomize: Randomization) {
+        self.randomize = randomize;
     }
 
     /// Size of [`AntBody::write_obs`]'s output: qpos then clamped qvel.
@@ -43,10 +53,10 @@ impl AntBody {
     }
 
     /// A fresh world at the scene's start pose (hinges 0), its robot and
-    /// physics drawn from `physics.randomize` when that is on; with
+    /// physics drawn from the randomisation when that is on; with
     /// `reset_noise`, HIRO's: qpos + U(−0.1, 0.1), qvel + N(0, 0.1).
     pub fn reset(&mut self, start: &Start, rng: &mut Xoshiro256PlusPlus) {
-        let randomize = &self.physics.randomize;
+        let randomize = &self.randomize;
         self.world = if randomize.is_off() {
             World::with_walls(&self.robot, &self.physics, Base::Free, &self.walls)
         } else {

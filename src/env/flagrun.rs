@@ -76,6 +76,15 @@ pub struct AntFlagrun {
 }
 
 impl AntFlagrun {
+    /// Each training episode's robot and physics drawn from `randomize`.
+    pub fn with_randomization(
+        mut self,
+        randomize: crate::sim::randomize::Randomization,
+    ) -> AntFlagrun {
+        self.body.set_randomization(randomize);
+        self
+    }
+
     pub fn new(scene: FlagrunScene, robot: RobotModel, physics: PhysicsConfig) -> AntFlagrun {
         let body = AntBody::new(robot, physics, scene.arena.walls());
         let obs = vec![0.0; GOAL_INPUTS + body.obs_size()];

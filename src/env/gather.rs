@@ -73,6 +73,15 @@ pub struct AntGather {
 }
 
 impl AntGather {
+    /// Each training episode's robot and physics drawn from `randomize`.
+    pub fn with_randomization(
+        mut self,
+        randomize: crate::sim::randomize::Randomization,
+    ) -> AntGather {
+        self.body.set_randomization(randomize);
+        self
+    }
+
     pub fn new(scene: GatherScene, robot: RobotModel, physics: PhysicsConfig) -> AntGather {
         let walls = scene.arena.walls();
         let wall_shapes = walls

@@ -52,6 +52,15 @@ pub struct AntMaze {
 }
 
 impl AntMaze {
+    /// Each training episode's robot and physics drawn from `randomize`.
+    pub fn with_randomization(
+        mut self,
+        randomize: crate::sim::randomize::Randomization,
+    ) -> AntMaze {
+        self.body.set_randomization(randomize);
+        self
+    }
+
     pub fn new(scene: MazeScene, robot: RobotModel, physics: PhysicsConfig, mode: Mode) -> AntMaze {
         let body = AntBody::new(robot, physics, scene.walls());
         let obs = vec![0.0; body.obs_size() + TASK_INPUTS];

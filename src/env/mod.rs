@@ -177,13 +177,15 @@ pub enum Mode {
     Evaluation,
 }
 
-/// What every env is built from: a scene, a robot and the physics
-/// settings. The one place envs are made ([`Scenario::env`]).
+/// What every env is built from: a scene, a robot, the physics settings
+/// and the domain randomisation of training episodes. The one place envs
+/// are made ([`Scenario::env`]).
 #[derive(Clone, Debug)]
 pub struct Scenario {
     pub scene: Scene,
     pub robot: RobotModel,
     pub physics: PhysicsConfig,
+    pub randomize: Randomization,
 }
 
 impl Scenario {
@@ -193,31 +195,33 @@ impl Scenario {
             scene,
             robot,
             physics: PhysicsConfig::default(),
+            randomize: Randomization::default(),
         }
     }
 
     /// The scene's env, wrapped in its episode limit. Evaluation runs on
     /// the nominal physics: domain randomisation is for training.
     pub fn env(&self, mode: Mode) -> Box<dyn Env> {
-        let (robot, mut physics) = (self.robot.clone(), self.physics.clone());
-        if mode == Mode::Evaluation {
-            physics.randomize = Randomization::default();
-        }
+        let (robot, physics) = (self.robot.clone(), self.physics.clone());
+        let randomize = match mode {
+            Mode::Training => self.randomize.clone(),
+            Mode::Evaluation => Randomization::default(),
+        };
         match &self.scene {
             Scene::Maze(m) => Box::new(TimeLimit::new(
-                maze::AntMaze::new(m.clone(), robot, physics, mode),
+                maze::AntMaze::new(m.clone(), robot, physics, mode).with_randomization(randomize),
                 m.episode_steps,
             )),
             Scene::Gather(g) => Box::new(TimeLimit::new(
-                gather::AntGather::new(g.clone(), robot, physics),
+                gather::AntGather::new(g.clone(), robot, physics).with_randomization(randomize),
                 g.episode_steps,
             )),
             Scene::Flagrun(f) => Box::new(TimeLimit::new(
-                flagrun::AntFlagrun::new(f.clone(), robot, physics),
+                flagrun::AntFlagrun::new(f.clone(), robot, physics).with_randomization(randomize),
                 f.episode_steps,
             )),
             Scene::Open(o) => Box::new(TimeLimit::new(
-                walk::AntWalk::new(o.clone(), robot, physics),
+                walk::AntWalk::new(o.clone(), robot, physics).with_randomization(randomize),
                 o.episode_steps,
             )),
         }

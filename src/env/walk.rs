@@ -43,6 +43,15 @@ pub struct AntWalk {
 }
 
 impl AntWalk {
+    /// Each training episode's robot and physics drawn from `randomize`.
+    pub fn with_randomization(
+        mut self,
+        randomize: crate::sim::randomize::Randomization,
+    ) -> AntWalk {
+        self.body.set_randomization(randomize);
+        self
+    }
+
     pub fn new(scene: OpenScene, robot: RobotModel, physics: PhysicsConfig) -> AntWalk {
         let limits = robot
             .actuators

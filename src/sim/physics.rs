@@ -51,7 +51,6 @@
 use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::sim::randomize::Randomization;
 use crate::sim::robot::{RobotModel, Shape};
 
 /// Collision group of the robot's colliders: they meet only the scene.
@@ -94,11 +93,6 @@ pub struct PhysicsConfig {
     /// A speed (m/s) above which any generalised velocity counts as a physics
     /// blow-up.
     pub divergence_speed: f64,
-    /// How far each training episode's physics is drawn from this one
-    /// (off by default). [`World`] ignores it: the env draws an episode's
-    /// robot and config from it at reset.
-    #[serde(skip_serializing_if = "Randomization::is_off")]
-    pub randomize: Randomization,
 }
 
 impl Default for PhysicsConfig {
@@ -113,7 +107,6 @@ impl Default for PhysicsConfig {
             friction_creep: 0.03,
             explicit_coriolis: true,
             divergence_speed: 1.0e3,
-            randomize: Randomization::default(),
         }
     }
 }
@@ -150,7 +143,7 @@ impl PhysicsConfig {
         if self.solver_iterations == 0 {
             return bad("solver_iterations", "must be at least 1");
         }
-        self.randomize.validate()
+        Ok(())
     }
 }
 

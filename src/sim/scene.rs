@@ -642,7 +642,11 @@ mod tests {
         let e = err(&GATHER_TOML.replace("bins = 10", "bins = 0"));
         assert!(e.contains("sensors.bins"), "{e}");
         let e = err(&GATHER_TOML.replace("falloff = \"quadratic\"", "falloff = \"cubic\""));
-        assert!(e.contains("falloff") || e.contains("cubic"), "{e}");
+        // The input holds both words: the error must say what is allowed.
+        assert!(
+            e.contains("my.toml") && e.contains("quadratic") && e.contains("linear"),
+            "{e}"
+        );
         let e = err(&FLAGRUN_TOML.replace("interval = 25", "interval = 0"));
         assert!(e.contains("flags.interval"), "{e}");
         let e = err(&FLAGRUN_TOML.replace("min_distance = 1.0", "min_distance = 9.0"));

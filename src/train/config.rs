@@ -192,7 +192,7 @@ impl TrainConfig {
     ) -> crate::env::Scenario {
         let mut scenario =
             crate::env::Scenario::new(scene.with_episode_steps(self.episode_steps), robot);
-        scenario.physics.randomize = self.randomization();
+        scenario.randomize = self.randomization();
         scenario
     }
 
@@ -462,8 +462,8 @@ mod tests {
         let robot = crate::sim::robot::RobotModel::ant().unwrap();
         let scene = crate::sim::scene::Scene::load("flagrun").unwrap();
         let scenario = c.scenario(scene, robot);
-        assert_eq!(scenario.physics.randomize.contact, 0.7);
-        assert_eq!(scenario.physics.randomize.friction, 0.2);
+        assert_eq!(scenario.randomize.contact, 0.7);
+        assert_eq!(scenario.randomize.friction, 0.2);
 
         // A training episode's physics differs from the nominal one; an
         // evaluation episode's does not.

@@ -1,6 +1,7 @@
 //! What several test targets share.
 
 /// A configuration small enough for CI: 8 rollouts of one 50-step episode.
+#[allow(dead_code)] // not every test target uses it
 pub const TINY: &[&str] = &[
     "--set",
     "policies=8",

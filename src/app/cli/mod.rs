@@ -11,7 +11,7 @@ use clap::{Parser, Subcommand};
 
 mod sweep;
 
-use super::{bench, render, replay, trace};
+use super::{bench, episode, render, replay, trace};
 use crate::env::{Mode, Scenario};
 use crate::hrl::ControllerKind;
 use crate::sim::physics::{Base, PhysicsConfig};
@@ -551,10 +551,10 @@ fn announce(run: &Run, threads: usize, ranks: Option<usize>, quiet: bool) {
         eprintln!("{notice}");
     }
     let c = &run.config;
-    let threads = render::plural(threads, "thread");
+    let threads = episode::plural(threads, "thread");
     let workers = match ranks {
         None => threads,
-        Some(r) => format!("{} x {threads}", render::plural(r, "MPI rank")),
+        Some(r) => format!("{} x {threads}", episode::plural(r, "MPI rank")),
     };
     eprintln!(
         "run {}: {} on {}, {} policies x {} episodes x {} steps, on {workers}; building the noise table ({} values, {:.1} GB)",
@@ -653,16 +653,18 @@ pub fn read_flags(path: &Path) -> Result<Vec<Vec<[f64; 2]>>> {
 fn read_physics(path: &Path) -> Result<PhysicsConfig> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let is_randomised =
+        toml::from_str::<toml::Table>(&text).is_ok_and(|t| t.contains_key("randomize"));
+    anyhow::ensure!(
+        !is_randomised,
+        "{}: randomize: evaluation runs on one physics, not a randomised one",
+        path.display()
+    );
     let config: PhysicsConfig = toml::from_str(&text)
         .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.message()))?;
     config
         .validate()
         .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    anyhow::ensure!(
-        config.randomize.is_off(),
-        "{}: randomize: evaluation runs on one physics, not a randomised one",
-        path.display()
-    );
     Ok(config)
 }
 
@@ -782,7 +784,7 @@ fn trace_controls(args: TraceArgs) -> Result<()> {
     trace::write_csv(&out, model.nq(), model.nv(), &trace_rows)?;
     eprintln!(
         "wrote {} to {}",
-        render::plural(trace_rows.len(), "row"),
+        episode::plural(trace_rows.len(), "row"),
         out.display()
     );
     Ok(())
@@ -845,11 +847,11 @@ fn render_episode(args: RenderArgs) -> Result<()> {
                     anyhow::anyhow!("{} does not fit --scene {s}: {m}", path.display())
                 })?;
             }
-            render::record_episode(
+            episode::record_episode(
                 &world,
                 seed,
                 mode,
-                render::trained(learner.as_ref(), &state),
+                episode::trained(learner.as_ref(), &state),
             )
         }
         None => {
@@ -859,11 +861,11 @@ fn render_episode(args: RenderArgs) -> Result<()> {
                 Some(path) => read_controls(&path, &model)?,
                 None => Vec::new(),
             };
-            render::record_episode(
+            episode::record_episode(
                 &Scenario::new(scene, model),
                 seed,
                 mode,
-                render::open_loop(&rows),
+                episode::open_loop(&rows),
             )
         }
     };

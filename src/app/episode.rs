@@ -1,0 +1,236 @@
+//! One episode recorded for a picture: the torso's path, the goals and
+//! objects, and (through [`Filmed`], an env wrapper any driver can step)
+//! every link's pose for a 3D replay. [`super::render`] draws a record as
+//! SVG, [`super::replay`] as HTML.
+
+use crate::env::gather::Object;
+use crate::env::{Env, Mode, Scenario, Step};
+use crate::es::EsState;
+use crate::hrl::GoalSet;
+use crate::sim::physics::{LinkPose, PhysicsConfig, StaticBox};
+use crate::sim::robot::{RobotModel, Shape};
+use crate::sim::scene::Scene;
+use crate::train::learner::{Learner, Recording};
+
+/// What a picture shows of one episode.
+#[derive(Clone, Debug, Default)]
+pub struct EpisodeRecord {
+    pub title: String,
+    pub walls: Vec<StaticBox>,
+    /// Torso (x, y) at reset and after every step.
+    pub path: Vec<[f64; 2]>,
+    pub targets: Vec<[f64; 2]>,
+    /// Drawn as a circle around each target (the maze's success radius).
+    pub target_radius: Option<f64>,
+    pub objects: Vec<Object>,
+    pub goals: Vec<GoalSet>,
+    pub total_reward: f64,
+    pub steps: u64,
+    /// The link poses, for a 3D replay.
+    pub film: Film,
+}
+
+/// Runs one episode of `scenario` from `seed`, `drive` choosing the
+/// actions (and filling the record's path, goals, reward and steps), and
+/// returns what a picture shows of it.
+pub fn record_episode(
+    scenario: &Scenario,
+    seed: u64,
+    mode: Mode,
+    drive: impl FnOnce(&mut dyn Env, u64, &mut EpisodeRecord),
+) -> EpisodeRecord {
+    let scene = &scenario.scene;
+    let mut record = EpisodeRecord {
+        walls: scene.walls(),
+        ..EpisodeRecord::default()
+    };
+    let film = Film::new(&scenario.robot, &scenario.physics);
+    let mut env = Filmed::new(scenario.env(mode), film);
+    drive(&mut env, seed, &mut record);
+    record.targets = env.targets();
+    record.objects = env.objects().to_vec();
+    record.film = env.take();
+    let steps = plural(record.steps as usize, "step");
+    record.title = match scene {
+        Scene::Maze(m) => {
+            record.target_radius = Some(m.evaluation.success_radius);
+            let last = record.path.last().copied().unwrap_or_default();
+            let d = crate::env::distance_2d(last, record.targets[0]);
+            format!("Ant Maze, seed {seed}: {steps}, final distance to target {d:.2} m")
+        }
+        Scene::Gather(_) => {
+            let eaten = |apple: bool| {
+                let o = &record.objects;
+                o.iter()
+                    .filter(|o| o.apple == apple && o.eaten_at.is_some())
+                    .count()
+            };
+            let (apples, bombs) = (plural(eaten(true), "apple"), plural(eaten(false), "bomb"));
+            format!("Ant Gather, seed {seed}: {steps}, {apples}, {bombs}")
+        }
+        Scene::Open(_) => {
+            let x = record.path.last().map_or(0.0, |p| p[0]);
+            format!("Ant on an open floor, seed {seed}: {steps}, {x:.2} m along +x")
+        }
+        Scene::Flagrun(_) => {
+            record.target_radius = Some(crate::env::goal::REACH_RADIUS);
+            let flags = plural(record.targets.len(), "flag");
+            format!("Ant Flagrun, seed {seed}: {steps}, {flags}")
+        }
+    };
+    record
+}
+
+/// A driver for [`record_episode`]: the trained policies of `state`.
+pub fn trained<'a>(
+    learner: &'a dyn Learner,
+    state: &'a [EsState],
+) -> impl FnOnce(&mut dyn Env, u64, &mut EpisodeRecord) + 'a {
+    move |env, seed, record| {
+        let mut recording = Recording::default();
+        let (end, _) = learner.play(state, env, seed, Some(&mut recording));
+        record.path = recording.path;
+        record.goals = recording.goals;
+        record.steps = end.steps;
+        record.total_reward = end.env_return;
+    }
+}
+
+/// "1 apple", "2 apples".
+pub fn plural(n: usize, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
+}
+
+/// A driver for [`record_episode`]: open-loop `controls`, one row per step,
+/// zeros once they run out, until the episode ends.
+pub fn open_loop(controls: &[Vec<f64>]) -> impl FnOnce(&mut dyn Env, u64, &mut EpisodeRecord) + '_ {
+    move |env, seed, record| {
+        let zeros = vec![0.0; env.action_size()];
+        env.reset(seed);
+        let (torso, _) = env.torso_pose();
+        record.path.push([torso[0], torso[1]]);
+        loop {
+            let action = controls
+                .get(record.steps as usize)
+                .map_or(zeros.as_slice(), |c| c.as_slice());
+            let step = env.step(action);
+            record.total_reward += step.reward;
+            record.steps += 1;
+            record.path.push([step.info.torso[0], step.info.torso[1]]);
+            if step.terminated || step.truncated {
+                break;
+            }
+        }
+    }
+}
+
+/// What a 3D replay shows of an episode besides the top-down record.
+#[derive(Clone, Debug, Default)]
+pub struct Film {
+    /// The robot's collision shapes, each with its link's index.
+    pub shapes: Vec<(usize, Shape)>,
+    pub links: usize,
+    /// Seconds of simulated time per env step.
+    pub step_seconds: f64,
+    /// Every link's pose at reset and after every step, frame by frame.
+    pub poses: Vec<LinkPose>,
+    /// Each step's reward.
+    pub rewards: Vec<f64>,
+    /// The env's targets from the frame they first hold: a row each time
+    /// they change (Flagrun's flags appear one by one).
+    pub targets: Vec<(usize, Vec<[f64; 2]>)>,
+}
+
+impl Film {
+    /// An empty film of `robot` stepped with `physics`.
+    pub fn new(robot: &RobotModel, physics: &PhysicsConfig) -> Film {
+        let shapes = robot
+            .links
+            .iter()
+            .enumerate()
+            .flat_map(|(i, link)| link.shapes.iter().map(move |s| (i, s.clone())))
+            .collect();
+        Film {
+            shapes,
+            links: robot.links.len(),
+            step_seconds: physics.timestep * physics.frame_skip as f64,
+            ..Film::default()
+        }
+    }
+
+    /// Frames recorded: one at reset and one after every step.
+    pub fn frames(&self) -> usize {
+        self.poses.len() / self.links.max(1)
+    }
+
+    fn clear(&mut self) {
+        self.poses.clear();
+        self.rewards.clear();
+        self.targets.clear();
+    }
+
+    /// Records `env` as it is now: one frame.
+    fn capture(&mut self, env: &dyn Env) {
+        let frame = self.frames();
+        env.push_link_poses(&mut self.poses);
+        let targets = env.targets();
+        if self.targets.last().is_none_or(|(_, last)| *last != targets) {
+            self.targets.push((frame, targets));
+        }
+    }
+}
+
+/// An env that films itself: a frame after reset and after every step.
+///
+/// A frame is taken lazily, when the next step begins or when the film is
+/// taken, because `reset` and `step` hand out the env's borrowed
+/// observation and the state cannot be read while it is held.
+pub struct Filmed {
+    pub env: Box<dyn Env>,
+    film: Film,
+    pending: bool,
+}
+
+impl Filmed {
+    pub fn new(env: Box<dyn Env>, film: Film) -> Filmed {
+        Filmed {
+            env,
+            film,
+            pending: false,
+        }
+    }
+
+    /// The film of the episode so far.
+    pub fn take(&mut self) -> Film {
+        self.flush();
+        std::mem::take(&mut self.film)
+    }
+
+    fn flush(&mut self) {
+        if self.pending {
+            self.film.capture(self.env.as_ref());
+            self.pending = false;
+        }
+    }
+}
+
+impl Env for Filmed {
+    crate::env::forward_env_queries!();
+
+    fn reset(&mut self, seed: u64) -> &[f32] {
+        self.film.clear();
+        self.pending = true;
+        self.env.reset(seed)
+    }
+    fn step(&mut self, action: &[f64]) -> Step<'_> {
+        self.flush();
+        let step = self.env.step(action);
+        self.film.rewards.push(step.reward);
+        self.pending = true;
+        step
+    }
+}
