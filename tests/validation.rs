@@ -6,7 +6,7 @@
 //! the fixed-base test from `fixed_base_qpos.txt`, the same pose 1.5 m up so
 //! that no foot touches the floor.
 //! Each prints its measured error, so `cargo test --release -- --nocapture`
-//! shows the figures quoted in README.md.
+//! shows the figures quoted in docs/validation.md.
 //!
 //! Tolerances and why they are what they are:
 //! - fixed base, joint-angle RMS over 2 s: aim 0.02 rad.

@@ -27,7 +27,8 @@ pub enum Method {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainConfig {
-    /// `maze`, `gather` or a scene file (copied into the run folder).
+    /// A built-in scene (`maze`, `gather`, `flagrun`, `ant`) or a scene file
+    /// (copied into the run folder).
     pub scene: String,
     pub method: Method,
     pub controller: ControllerKind,
@@ -374,6 +375,25 @@ impl TrainConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_key_is_documented_in_docs_config_md() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/config.md");
+        let doc = std::fs::read_to_string(&path).unwrap();
+        let table = TrainConfig::default().to_table();
+        let keys = table
+            .keys()
+            .map(String::as_str)
+            .chain(OPTIONAL_KEYS.iter().copied());
+        let missing: Vec<&str> = keys
+            .filter(|k| !doc.contains(&format!("| `{k}` |")))
+            .collect();
+        assert!(
+            missing.is_empty(),
+            "{} has no row for {missing:?}",
+            path.display()
+        );
+    }
 
     #[test]
     fn defaults_are_the_papers() {

@@ -266,7 +266,7 @@ struct BenchArgs {
 /// `shes train`'s flags.
 #[derive(clap::Args, Debug)]
 struct TrainArgs {
-    /// A built-in scene (maze, gather, flagrun) or a scene file [default: gather].
+    /// A built-in scene (maze, gather, flagrun, ant) or a scene file [default: gather].
     #[arg(long)]
     scene: Option<String>,
     /// shes or es (the flat baseline) [default: shes].
