@@ -8,7 +8,6 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use shes::env::{Mode, Scenario};
 use shes::sim::robot::RobotModel;
-use shes::sim::scene::Scene;
 use shes::train::{Method, TrainConfig, learner};
 
 struct Counting;
@@ -36,7 +35,10 @@ static GLOBAL: Counting = Counting;
 /// env stepping, on `scene`, over `steps` steps after a warm-up of
 /// `warmup` (buffers grown to their sizes).
 fn allocations_per_step(scene: &str, method: Method, warmup: usize, steps: usize) -> (f64, f64) {
-    let scenario = Scenario::new(Scene::load(scene).unwrap(), RobotModel::ant().unwrap());
+    let scenario = Scenario::new(
+        shes::env::scenes::load(scene).unwrap(),
+        RobotModel::ant().unwrap(),
+    );
     let config = TrainConfig {
         scene: scene.into(),
         method,

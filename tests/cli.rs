@@ -479,3 +479,30 @@ fn eval_on_other_physics() {
         );
     }
 }
+
+/// `--scene`'s help names every built-in scene of the registry, and each
+/// name runs.
+#[test]
+fn scene_help_names_every_registered_scene() {
+    let help = shes().args(["train", "--help"]).output().unwrap();
+    let help = String::from_utf8_lossy(&help.stdout);
+    for e in shes::env::scenes::SCENES {
+        assert!(help.contains(e.name), "{} missing from\n{help}", e.name);
+        let out = shes()
+            .args(["render", "--scene", e.name, "--out"])
+            .arg(temp_dir(&format!("help-{}", e.name)).join("e.svg"))
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}: {}",
+            e.name,
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains(e.title),
+            "{}",
+            e.name
+        );
+    }
+}

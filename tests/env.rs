@@ -15,14 +15,14 @@ fn ant() -> RobotModel {
 }
 
 fn maze_scene(text: &str) -> shes::sim::scene::MazeScene {
-    match Scene::parse(text, "test maze").unwrap() {
+    match shes::env::scenes::parse(text, "test maze").unwrap() {
         Scene::Maze(m) => m,
         _ => unreachable!(),
     }
 }
 
 fn gather_scene(text: &str) -> shes::sim::scene::GatherScene {
-    match Scene::parse(text, "test gather").unwrap() {
+    match shes::env::scenes::parse(text, "test gather").unwrap() {
         Scene::Gather(g) => g,
         _ => unreachable!(),
     }
@@ -43,7 +43,8 @@ fn an_env_moved_to_another_thread_steps_as_it_does_here() {
         obs.iter().map(|x| x.to_bits()).collect()
     };
     for name in ["maze", "gather", "flagrun", "ant"] {
-        let make = || Scenario::new(Scene::load(name).unwrap(), ant()).env(Mode::Training);
+        let make =
+            || Scenario::new(shes::env::scenes::load(name).unwrap(), ant()).env(Mode::Training);
         let here = rollout(make());
         let env = make();
         let there = std::thread::spawn(move || rollout(env)).join().unwrap();
@@ -111,7 +112,7 @@ fn maze_training_targets_are_reachable() {
 #[test]
 fn walls_hold() {
     let model = ant();
-    let Scene::Maze(scene) = Scene::load("maze").unwrap() else {
+    let Scene::Maze(scene) = shes::env::scenes::load("maze").unwrap() else {
         unreachable!()
     };
     let walls = scene.walls();
@@ -142,7 +143,7 @@ fn walls_hold() {
 
 #[test]
 fn time_limit_truncates() {
-    let scene = Scene::parse(
+    let scene = shes::env::scenes::parse(
         &MAZE_TOML.replace("episode_steps = 500", "episode_steps = 3"),
         "short",
     )
@@ -233,7 +234,7 @@ fn gather_ends_when_the_torso_leaves_its_height_band() {
 #[test]
 fn episodes_are_deterministic() {
     let run = |scene: &str| {
-        let scene = Scene::load(scene).unwrap();
+        let scene = shes::env::scenes::load(scene).unwrap();
         let mut env = Scenario::new(scene.clone(), ant()).env(Mode::Training);
         let controls = shes::app::bench::random_controls(&ant(), 50, 9);
         let mut h = shes::hash::Fnv1a::new();
@@ -299,7 +300,7 @@ fn gather_best_total_is_the_best_running_total() {
 }
 
 fn flagrun() -> AntFlagrun {
-    let Scene::Flagrun(scene) = Scene::parse(FLAGRUN_TOML, "flagrun").unwrap() else {
+    let Scene::Flagrun(scene) = shes::env::scenes::parse(FLAGRUN_TOML, "flagrun").unwrap() else {
         panic!("flagrun")
     };
     AntFlagrun::new(scene, ant(), PhysicsConfig::default())
@@ -400,7 +401,8 @@ fn python_reference_rollouts_are_current() {
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/env_reference.json");
     let mut scenes = serde_json::Map::new();
     for name in ["maze", "gather", "flagrun", "ant"] {
-        let mut env = Scenario::new(Scene::load(name).unwrap(), ant()).env(Mode::Training);
+        let mut env =
+            Scenario::new(shes::env::scenes::load(name).unwrap(), ant()).env(Mode::Training);
         let seed = 7u64;
         let mut observations = vec![env.reset(seed).to_vec()];
         let (mut rewards, mut ends, mut torso) = (Vec::new(), Vec::new(), Vec::new());
@@ -460,7 +462,8 @@ fn python_reference_rollouts_are_current() {
 fn observations_stay_within_their_declared_bounds() {
     use rand::{RngExt, SeedableRng};
     for name in ["maze", "gather", "flagrun", "ant"] {
-        let mut env = Scenario::new(Scene::load(name).unwrap(), ant()).env(Mode::Training);
+        let mut env =
+            Scenario::new(shes::env::scenes::load(name).unwrap(), ant()).env(Mode::Training);
         let bounds = env.obs_bounds();
         assert_eq!(bounds.len(), env.obs_size(), "{name}");
         let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(5);
@@ -484,7 +487,7 @@ fn observations_stay_within_their_declared_bounds() {
 /// Fixed flag offsets: flag k is placed at the torso + offset k (cycled).
 #[test]
 fn fixed_flags_follow_their_offsets() {
-    let Scene::Flagrun(mut f) = Scene::load("flagrun").unwrap() else {
+    let Scene::Flagrun(mut f) = shes::env::scenes::load("flagrun").unwrap() else {
         unreachable!()
     };
     f.flags.offsets = Some(vec![[2.0, 0.5], [-1.0, 3.0]]);

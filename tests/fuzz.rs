@@ -10,7 +10,7 @@ use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 use shes::env::{Mode, Scenario};
 use shes::sim::physics::{Base, PhysicsConfig, World};
 use shes::sim::robot::{ANT_PARAMS, ANT_URDF, RobotModel};
-use shes::sim::scene::{FLAGRUN_TOML, GATHER_TOML, MAZE_TOML, Scene};
+use shes::sim::scene::{FLAGRUN_TOML, GATHER_TOML, MAZE_TOML};
 use shes::train::TrainConfig;
 
 /// Values that break naive code.
@@ -115,7 +115,7 @@ fn quiet_panics() {
 
 /// A valid scene must make an env that resets and steps.
 fn use_scene(text: &str) -> Result<(), String> {
-    let scene = Scene::parse(text, "fuzz.toml").map_err(|e| e.to_string())?;
+    let scene = shes::env::scenes::parse(text, "fuzz.toml").map_err(|e| e.to_string())?;
     let robot = RobotModel::ant().unwrap();
     let mut env = Scenario::new(scene.clone(), robot.clone()).env(Mode::Training);
     env.reset(3);

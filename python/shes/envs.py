@@ -10,13 +10,8 @@ from gymnasium.vector.utils import batch_space
 
 from . import _core
 
-#: Gymnasium id -> the built-in scene it runs.
-SCENES = {
-    "shes/AntMaze-v0": "maze",
-    "shes/AntGather-v0": "gather",
-    "shes/AntFlagrun-v0": "flagrun",
-    "shes/Ant-v0": "ant",
-}
+#: Gymnasium id -> the built-in scene it runs (the Rust scene registry's).
+SCENES = dict(_core.scenes())
 
 
 def _spaces(core):

@@ -57,8 +57,8 @@ fn given_robot(urdf: Option<PathBuf>, params: Option<PathBuf>) -> PyResult<Optio
 
 /// A scenario from a built-in scene name or a scene file.
 fn scenario(scene: &str, robot: RobotFiles, episode_steps: Option<u64>) -> PyResult<Scenario> {
-    let (text, file) = Scene::text(scene).map_err(value_error)?;
-    let mut parsed = Scene::parse(&text, &file).map_err(value_error)?;
+    let (text, file) = shes::env::scenes::text(scene).map_err(value_error)?;
+    let mut parsed = shes::env::scenes::parse(&text, &file).map_err(value_error)?;
     if let Some(n) = episode_steps {
         if n == 0 {
             return Err(PyValueError::new_err("episode_steps must be at least 1"));
@@ -589,7 +589,18 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(export, m)?)?;
     m.add_function(wrap_pyfunction!(evaluation_seed, m)?)?;
     m.add_function(wrap_pyfunction!(derive_seed_py, m)?)?;
+    m.add_function(wrap_pyfunction!(scenes, m)?)?;
     Ok(())
+}
+
+/// `scenes()`: the built-in scenes as (Gymnasium id, scene name), from
+/// the Rust registry (what `import shes` registers).
+#[pyfunction]
+fn scenes() -> Vec<(&'static str, &'static str)> {
+    shes::env::scenes::SCENES
+        .iter()
+        .map(|e| (e.gym_id, e.name))
+        .collect()
 }
 
 /// `derive_seed(seed, index)`: the sub-seeds the vectorised env uses.

@@ -22,6 +22,10 @@ IDS = ["shes/AntMaze-v0", "shes/AntGather-v0", "shes/AntFlagrun-v0", "shes/Ant-v
 SCENE_OF = {"shes/AntMaze-v0": "maze", "shes/AntGather-v0": "gather", "shes/AntFlagrun-v0": "flagrun", "shes/Ant-v0": "ant"}
 
 
+def test_the_rust_scene_registry_gives_every_env_id():
+    assert shes.envs.SCENES == SCENE_OF
+
+
 @pytest.mark.parametrize("env_id", IDS)
 def test_make_check_and_1000_random_steps(env_id):
     env = gymnasium.make(env_id, render_mode="rgb_array", width=96, height=64)

@@ -402,10 +402,10 @@ pub fn env(model: &RobotModel, config: &PhysicsConfig, runs: usize, steps: usize
     use crate::env::{Env, Mode};
     use crate::sim::scene::Scene;
     let controls = random_controls(model, steps, 1);
-    let Ok(Scene::Maze(maze)) = Scene::load("maze") else {
+    let Ok(Scene::Maze(maze)) = crate::env::scenes::load("maze") else {
         unreachable!("built-in maze")
     };
-    let Ok(Scene::Gather(gather)) = Scene::load("gather") else {
+    let Ok(Scene::Gather(gather)) = crate::env::scenes::load("gather") else {
         unreachable!("built-in gather")
     };
     let mut maze_env = AntMaze::new(maze.clone(), model.clone(), config.clone(), Mode::Training);
@@ -466,7 +466,7 @@ pub fn rollout(model: &RobotModel, runs: usize) -> Result<RolloutBench> {
         noise_table_size: 10_000_000,
         ..TrainConfig::default()
     };
-    let scene = crate::sim::scene::Scene::load("gather")?;
+    let scene = crate::env::scenes::load("gather")?;
     let world = config.scenario(scene, model.clone());
     let cancel = AtomicBool::new(false);
     let learner = crate::train::learner::build(&config, &world)?;

@@ -9,7 +9,6 @@ use crate::es::EsState;
 use crate::hrl::GoalSet;
 use crate::sim::physics::{LinkPose, PhysicsConfig, StaticBox};
 use crate::sim::robot::{RobotModel, Shape};
-use crate::sim::scene::Scene;
 use crate::train::learner::{Learner, Recording};
 
 /// What a picture shows of one episode.
@@ -51,33 +50,15 @@ pub fn record_episode(
     record.objects = env.objects().to_vec();
     record.film = env.take();
     let steps = plural(record.steps as usize, "step");
-    record.title = match scene {
-        Scene::Maze(m) => {
-            record.target_radius = Some(m.evaluation.success_radius);
-            let last = record.path.last().copied().unwrap_or_default();
-            let d = crate::env::distance_2d(last, record.targets[0]);
-            format!("Ant Maze, seed {seed}: {steps}, final distance to target {d:.2} m")
-        }
-        Scene::Gather(_) => {
-            let eaten = |apple: bool| {
-                let o = &record.objects;
-                o.iter()
-                    .filter(|o| o.apple == apple && o.eaten_at.is_some())
-                    .count()
-            };
-            let (apples, bombs) = (plural(eaten(true), "apple"), plural(eaten(false), "bomb"));
-            format!("Ant Gather, seed {seed}: {steps}, {apples}, {bombs}")
-        }
-        Scene::Open(_) => {
-            let x = record.path.last().map_or(0.0, |p| p[0]);
-            format!("Ant on an open floor, seed {seed}: {steps}, {x:.2} m along +x")
-        }
-        Scene::Flagrun(_) => {
-            record.target_radius = Some(crate::env::goal::REACH_RADIUS);
-            let flags = plural(record.targets.len(), "flag");
-            format!("Ant Flagrun, seed {seed}: {steps}, {flags}")
-        }
+    let entry = crate::env::scenes::of(scene);
+    record.target_radius = (entry.target_radius)(scene);
+    let summary = crate::env::scenes::EpisodeSummary {
+        last: record.path.last().copied().unwrap_or_default(),
+        targets: &record.targets,
+        objects: &record.objects,
     };
+    let end = (entry.describe)(&summary);
+    record.title = format!("{}, seed {seed}: {steps}, {end}", entry.title);
     record
 }
 
@@ -96,14 +77,7 @@ pub fn trained<'a>(
     }
 }
 
-/// "1 apple", "2 apples".
-pub fn plural(n: usize, noun: &str) -> String {
-    if n == 1 {
-        format!("1 {noun}")
-    } else {
-        format!("{n} {noun}s")
-    }
-}
+pub use crate::env::scenes::plural;
 
 /// A driver for [`record_episode`]: open-loop `controls`, one row per step,
 /// zeros once they run out, until the episode ends.

@@ -187,11 +187,10 @@ mod tests {
     use super::*;
     use crate::env::{Mode, Scenario};
     use crate::sim::robot::RobotFiles;
-    use crate::sim::scene::Scene;
 
     #[test]
     fn a_gather_frame_shows_walls_objects_and_the_torso() {
-        let scene = Scene::load("gather").unwrap();
+        let scene = crate::env::scenes::load("gather").unwrap();
         let walls = scene.walls();
         let mut env = Scenario::new(scene, RobotFiles::ant().model().unwrap()).env(Mode::Training);
         env.reset(3);

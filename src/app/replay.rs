@@ -142,7 +142,6 @@ mod tests {
     use crate::app::episode::{self, Film, Filmed};
     use crate::env::{Env, Mode, Scenario};
     use crate::sim::robot::RobotModel;
-    use crate::sim::scene::Scene;
 
     #[test]
     fn base64_matches_rfc_4648_vectors() {
@@ -162,7 +161,7 @@ mod tests {
     #[test]
     fn a_filmed_episode_has_a_frame_per_step_and_one_at_reset() {
         let robot = RobotModel::ant().unwrap();
-        let scenario = Scenario::new(Scene::load("flagrun").unwrap(), robot.clone());
+        let scenario = Scenario::new(crate::env::scenes::load("flagrun").unwrap(), robot.clone());
         let mut env = Filmed::new(
             scenario.env(Mode::Evaluation),
             Film::new(&robot, &scenario.physics),
@@ -192,7 +191,7 @@ mod tests {
     #[test]
     fn the_page_embeds_the_episode_and_references_nothing_online() {
         let robot = RobotModel::ant().unwrap();
-        let scenario = Scenario::new(Scene::load("gather").unwrap(), robot);
+        let scenario = Scenario::new(crate::env::scenes::load("gather").unwrap(), robot);
         let controls = vec![vec![0.3; 8]; 10];
         let record = episode::record_episode(
             &scenario,

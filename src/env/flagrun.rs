@@ -37,12 +37,14 @@
 
 use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 
+use super::TimeLimit;
 use super::body::AntBody;
 use super::goal::{REACH_RADIUS, bearing_inputs, progress, walk_reward};
+use super::scenes::{SceneEntry, plural};
 use super::{Env, Info, Step, distance_2d};
 use crate::sim::physics::{LinkPose, PhysicsConfig};
 use crate::sim::robot::RobotModel;
-use crate::sim::scene::{FlagRule, FlagrunScene};
+use crate::sim::scene::{FlagRule, FlagrunScene, Scene};
 
 /// Goal inputs in front of the robot's state.
 const GOAL_INPUTS: usize = 3;
@@ -74,6 +76,30 @@ pub struct AntFlagrun {
     finished_progress: f64,
     obs: Vec<f32>,
 }
+
+/// The scene's entry in the registry ([`super::scenes`]).
+pub const SCENE: SceneEntry = SceneEntry {
+    name: "flagrun",
+    kind: "flagrun",
+    file: "scenes/ant_flagrun.toml",
+    text: crate::sim::scene::FLAGRUN_TOML,
+    title: "Ant Flagrun",
+    gym_id: "shes/AntFlagrun-v0",
+    score_meaning: "share of flags reached",
+    parse: |text| toml::from_str(text).map(Scene::Flagrun),
+    env: |scene, robot, physics, randomize, _| {
+        let Scene::Flagrun(f) = scene else {
+            unreachable!("the registry hands each entry its own kind")
+        };
+        let env = AntFlagrun::new(f.clone(), robot, physics).with_randomization(randomize);
+        Box::new(TimeLimit::new(env, f.episode_steps))
+    },
+    score: |last| f64::from(last.goals_reached) / f64::from(last.goals_set.max(1)),
+    score_best: |_| None,
+    directions: |_| 8,
+    target_radius: |_| Some(REACH_RADIUS),
+    describe: |s| plural(s.targets.len(), "flag"),
+};
 
 impl AntFlagrun {
     /// Each training episode's robot and physics drawn from `randomize`.

@@ -42,11 +42,13 @@ use rapier3d::parry::query::{Ray, RayCast};
 use rapier3d::parry::shape::Cuboid;
 use rapier3d::prelude::{Pose, Vector};
 
+use super::TimeLimit;
 use super::body::AntBody;
+use super::scenes::{SceneEntry, plural};
 use super::{Env, Info, Step, distance_2d};
 use crate::sim::physics::{LinkPose, PhysicsConfig};
 use crate::sim::robot::RobotModel;
-use crate::sim::scene::GatherScene;
+use crate::sim::scene::{GatherScene, Scene};
 use crate::sim::sensors;
 
 /// An apple or a bomb.
@@ -71,6 +73,42 @@ pub struct AntGather {
     best_total: i64,
     obs: Vec<f32>,
 }
+
+/// The scene's entry in the registry ([`super::scenes`]).
+pub const SCENE: SceneEntry = SceneEntry {
+    name: "gather",
+    kind: "gather",
+    file: "scenes/ant_gather.toml",
+    text: crate::sim::scene::GATHER_TOML,
+    title: "Ant Gather",
+    gym_id: "shes/AntGather-v0",
+    score_meaning: "apples - bombs",
+    parse: |text| toml::from_str(text).map(Scene::Gather),
+    env: |scene, robot, physics, randomize, _| {
+        let Scene::Gather(g) = scene else {
+            unreachable!("the registry hands each entry its own kind")
+        };
+        let env = AntGather::new(g.clone(), robot, physics).with_randomization(randomize);
+        Box::new(TimeLimit::new(env, g.episode_steps))
+    },
+    score: |last| f64::from(last.apples) - f64::from(last.bombs),
+    score_best: |last| Some(last.best_total as f64),
+    directions: |scene| match scene {
+        Scene::Gather(g) => g.sensors.bins,
+        _ => 8,
+    },
+    target_radius: |_| None,
+    describe: |s| {
+        let eaten = |apple: bool| {
+            s.objects
+                .iter()
+                .filter(|o| o.apple == apple && o.eaten_at.is_some())
+                .count()
+        };
+        let (apples, bombs) = (plural(eaten(true), "apple"), plural(eaten(false), "bomb"));
+        format!("{apples}, {bombs}")
+    },
+};
 
 impl AntGather {
     /// Each training episode's robot and physics drawn from `randomize`.

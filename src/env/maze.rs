@@ -33,11 +33,13 @@
 
 use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 
+use super::TimeLimit;
 use super::body::AntBody;
+use super::scenes::SceneEntry;
 use super::{Env, Info, Mode, Step, distance_2d};
 use crate::sim::physics::{LinkPose, PhysicsConfig};
 use crate::sim::robot::RobotModel;
-use crate::sim::scene::MazeScene;
+use crate::sim::scene::{MazeScene, Scene};
 
 /// Inputs after the robot's: time, target x, target y.
 const TASK_INPUTS: usize = 3;
@@ -50,6 +52,36 @@ pub struct AntMaze {
     t: u64,
     obs: Vec<f32>,
 }
+
+/// The scene's entry in the registry ([`super::scenes`]).
+pub const SCENE: SceneEntry = SceneEntry {
+    name: "maze",
+    kind: "maze",
+    file: "scenes/ant_maze.toml",
+    text: crate::sim::scene::MAZE_TOML,
+    title: "Ant Maze",
+    gym_id: "shes/AntMaze-v0",
+    score_meaning: "success rate at the evaluation target",
+    parse: |text| toml::from_str(text).map(Scene::Maze),
+    env: |scene, robot, physics, randomize, mode| {
+        let Scene::Maze(m) = scene else {
+            unreachable!("the registry hands each entry its own kind")
+        };
+        let env = AntMaze::new(m.clone(), robot, physics, mode).with_randomization(randomize);
+        Box::new(TimeLimit::new(env, m.episode_steps))
+    },
+    score: |last| f64::from(u8::from(last.success)),
+    score_best: |_| None,
+    directions: |_| 8,
+    target_radius: |scene| match scene {
+        Scene::Maze(m) => Some(m.evaluation.success_radius),
+        _ => None,
+    },
+    describe: |s| {
+        let d = s.targets.first().map_or(0.0, |t| distance_2d(s.last, *t));
+        format!("final distance to target {d:.2} m")
+    },
+};
 
 impl AntMaze {
     /// Each training episode's robot and physics drawn from `randomize`.

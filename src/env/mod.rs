@@ -22,6 +22,7 @@ pub mod flagrun;
 pub mod gather;
 pub mod goal;
 pub mod maze;
+pub mod scenes;
 pub mod walk;
 
 use std::ops::Range;
@@ -202,60 +203,36 @@ impl Scenario {
     /// The scene's env, wrapped in its episode limit. Evaluation runs on
     /// the nominal physics: domain randomisation is for training.
     pub fn env(&self, mode: Mode) -> Box<dyn Env> {
-        let (robot, physics) = (self.robot.clone(), self.physics.clone());
         let randomize = match mode {
             Mode::Training => self.randomize.clone(),
             Mode::Evaluation => Randomization::default(),
         };
-        match &self.scene {
-            Scene::Maze(m) => Box::new(TimeLimit::new(
-                maze::AntMaze::new(m.clone(), robot, physics, mode).with_randomization(randomize),
-                m.episode_steps,
-            )),
-            Scene::Gather(g) => Box::new(TimeLimit::new(
-                gather::AntGather::new(g.clone(), robot, physics).with_randomization(randomize),
-                g.episode_steps,
-            )),
-            Scene::Flagrun(f) => Box::new(TimeLimit::new(
-                flagrun::AntFlagrun::new(f.clone(), robot, physics).with_randomization(randomize),
-                f.episode_steps,
-            )),
-            Scene::Open(o) => Box::new(TimeLimit::new(
-                walk::AntWalk::new(o.clone(), robot, physics).with_randomization(randomize),
-                o.episode_steps,
-            )),
-        }
+        let entry = scenes::of(&self.scene);
+        (entry.env)(
+            &self.scene,
+            self.robot.clone(),
+            self.physics.clone(),
+            randomize,
+            mode,
+        )
     }
 
     /// An episode's evaluation score: Gather apples − bombs, Maze success,
     /// Flagrun the share of its flags reached.
     pub fn score(&self, last: &Info) -> f64 {
-        match self.scene {
-            Scene::Gather(_) => f64::from(last.apples) - f64::from(last.bombs),
-            Scene::Maze(_) => f64::from(u8::from(last.success)),
-            Scene::Flagrun(_) => f64::from(last.goals_reached) / f64::from(last.goals_set.max(1)),
-            Scene::Open(_) => last.distance,
-        }
+        (scenes::of(&self.scene).score)(last)
     }
 
     /// What [`Scenario::score`] measures, in words.
     pub fn score_meaning(&self) -> &'static str {
-        match self.scene {
-            Scene::Gather(_) => "apples - bombs",
-            Scene::Maze(_) => "success rate at the evaluation target",
-            Scene::Flagrun(_) => "share of flags reached",
-            Scene::Open(_) => "distance walked along +x (m)",
-        }
+        scenes::of(&self.scene).score_meaning
     }
 
     /// Gather: an episode's score as the authors' code reports it (Table 1),
     /// the best running total of apples − bombs. `None` for the others,
     /// whose score is the same either way.
     pub fn score_best(&self, last: &Info) -> Option<f64> {
-        match self.scene {
-            Scene::Gather(_) => Some(last.best_total as f64),
-            Scene::Maze(_) | Scene::Flagrun(_) | Scene::Open(_) => None,
-        }
+        (scenes::of(&self.scene).score_best)(last)
     }
 }
 

@@ -25,11 +25,13 @@
 
 use rand::{SeedableRng, rngs::Xoshiro256PlusPlus};
 
+use super::TimeLimit;
 use super::body::AntBody;
+use super::scenes::SceneEntry;
 use super::{Env, Info, Step};
 use crate::sim::physics::{LinkPose, PhysicsConfig};
 use crate::sim::robot::RobotModel;
-use crate::sim::scene::OpenScene;
+use crate::sim::scene::{OpenScene, Scene};
 
 pub struct AntWalk {
     scene: OpenScene,
@@ -41,6 +43,30 @@ pub struct AntWalk {
     t: u64,
     obs: Vec<f32>,
 }
+
+/// The scene's entry in the registry ([`super::scenes`]).
+pub const SCENE: SceneEntry = SceneEntry {
+    name: "ant",
+    kind: "open",
+    file: "scenes/ant_open.toml",
+    text: crate::sim::scene::OPEN_TOML,
+    title: "Ant on an open floor",
+    gym_id: "shes/Ant-v0",
+    score_meaning: "distance walked along +x (m)",
+    parse: |text| toml::from_str(text).map(Scene::Open),
+    env: |scene, robot, physics, randomize, _| {
+        let Scene::Open(o) = scene else {
+            unreachable!("the registry hands each entry its own kind")
+        };
+        let env = AntWalk::new(o.clone(), robot, physics).with_randomization(randomize);
+        Box::new(TimeLimit::new(env, o.episode_steps))
+    },
+    score: |last| last.distance,
+    score_best: |_| None,
+    directions: |_| 8,
+    target_radius: |_| None,
+    describe: |s| format!("{:.2} m along +x", s.last[0]),
+};
 
 impl AntWalk {
     /// Each training episode's robot and physics drawn from `randomize`.
@@ -165,10 +191,9 @@ mod tests {
     use super::*;
     use crate::env::{Mode, Scenario};
     use crate::sim::robot::RobotFiles;
-    use crate::sim::scene::Scene;
 
     fn env() -> Box<dyn Env> {
-        let scene = Scene::load("ant").unwrap();
+        let scene = crate::env::scenes::load("ant").unwrap();
         Scenario::new(scene, RobotFiles::ant().model().unwrap()).env(Mode::Training)
     }
 

@@ -2,14 +2,11 @@
 //! open floor of the bare Ant, read from TOML.
 //!
 //! Wherever the command line takes `--scene`, it takes a built-in name
-//! (`maze`, `gather`, `flagrun`, `ant`: `scenes/ant_maze.toml`,
-//! `scenes/ant_gather.toml`, `scenes/ant_flagrun.toml`,
-//! `scenes/ant_open.toml`, embedded in the binary) or the path of a scene
-//! file. The files document
-//! every field; [`Scene::load`] validates them and names the file and field
-//! of anything wrong. A scene is pure data; `env` turns it into an episode.
-
-use std::path::Path;
+//! (`crate::env::scenes`, the registry, lists them with their files under
+//! `scenes/`, embedded in the binary) or the path of a scene file. The
+//! files document every field; [`Scene::validate`] checks them and names the
+//! file and field of anything wrong. A scene is pure data; `env` turns it
+//! into an episode.
 
 use serde::Deserialize;
 
@@ -197,68 +194,32 @@ pub struct GatherScene {
     pub start: Start,
 }
 
-/// Only the `kind` key, read first so that the scene's own struct then
-/// deserialises straight from the text (serde's tagged enums would lose the
-/// field names and lines in errors).
+/// Only the `kind` key ([`Scene::declared_kind`]).
 #[derive(Deserialize)]
 struct Kind {
     kind: String,
 }
 
 impl Scene {
-    /// The text of the scene file `--scene name_or_path` names, and the
-    /// file's name for errors: a built-in scene (`maze`, `gather`,
-    /// `flagrun`, `ant`) or a path.
-    pub fn text(name_or_path: &str) -> Result<(String, String), SceneError> {
-        let builtin = match name_or_path {
-            "maze" => Some((MAZE_TOML, "scenes/ant_maze.toml")),
-            "gather" => Some((GATHER_TOML, "scenes/ant_gather.toml")),
-            "flagrun" => Some((FLAGRUN_TOML, "scenes/ant_flagrun.toml")),
-            "ant" | "open" => Some((OPEN_TOML, "scenes/ant_open.toml")),
-            _ => None,
-        };
-        if let Some((text, file)) = builtin {
-            return Ok((text.to_string(), file.to_string()));
-        }
-        let text =
-            std::fs::read_to_string(Path::new(name_or_path)).map_err(|cause| SceneError::Io {
-                file: name_or_path.to_string(),
-                cause,
-            })?;
-        Ok((text, name_or_path.to_string()))
-    }
-
-    /// A built-in name (`maze`, `gather`, `flagrun`, `ant`) or a path to a
-    /// scene file.
-    pub fn load(name_or_path: &str) -> Result<Scene, SceneError> {
-        let (text, file) = Self::text(name_or_path)?;
-        Self::parse(&text, &file)
-    }
-
-    /// Parses and validates a scene file's text; `file` names it in errors.
-    pub fn parse(text: &str, file: &str) -> Result<Scene, SceneError> {
-        let parse_error = |e: toml::de::Error| SceneError::Parse {
+    /// The `kind` a scene file's text declares (read first, so that the
+    /// scene's own struct then deserialises straight from the text: serde's
+    /// tagged enums would lose the field names and lines in errors).
+    pub fn declared_kind(text: &str, file: &str) -> Result<String, SceneError> {
+        let kind: Kind = toml::from_str(text).map_err(|e| SceneError::Parse {
             file: file.to_string(),
             message: e.to_string(),
-        };
-        let kind: Kind = toml::from_str(text).map_err(parse_error)?;
-        let scene = match kind.kind.as_str() {
-            "maze" => Scene::Maze(toml::from_str(text).map_err(parse_error)?),
-            "gather" => Scene::Gather(toml::from_str(text).map_err(parse_error)?),
-            "flagrun" => Scene::Flagrun(toml::from_str(text).map_err(parse_error)?),
-            "open" => Scene::Open(toml::from_str(text).map_err(parse_error)?),
-            other => {
-                return Err(SceneError::Invalid {
-                    file: file.to_string(),
-                    field: "kind".into(),
-                    message: format!(
-                        "unknown scene kind '{other}' (maze, gather, flagrun or open)"
-                    ),
-                });
-            }
-        };
-        scene.validate(file)?;
-        Ok(scene)
+        })?;
+        Ok(kind.kind)
+    }
+
+    /// The kind of scene, as its files declare it.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Scene::Maze(_) => "maze",
+            Scene::Gather(_) => "gather",
+            Scene::Flagrun(_) => "flagrun",
+            Scene::Open(_) => "open",
+        }
     }
 
     pub fn episode_steps(&self) -> u64 {
@@ -300,7 +261,8 @@ impl Scene {
         }
     }
 
-    fn validate(&self, file: &str) -> Result<(), SceneError> {
+    /// Checks the values; the error names the file and the field.
+    pub fn validate(&self, file: &str) -> Result<(), SceneError> {
         let bad = |field: &str, message: String| {
             Err(SceneError::Invalid {
                 file: file.to_string(),
@@ -596,7 +558,7 @@ mod tests {
 
     #[test]
     fn built_in_scenes_load() {
-        let Scene::Maze(m) = Scene::load("maze").unwrap() else {
+        let Scene::Maze(m) = crate::env::scenes::load("maze").unwrap() else {
             panic!("maze")
         };
         assert_eq!(m.block_centres().len(), 25 - 7);
@@ -604,7 +566,7 @@ mod tests {
         assert!(!m.is_valid_target(4.0, 8.0), "inside the inner wall");
         assert!(m.is_valid_target(0.0, 16.0) && m.is_valid_target(16.0, 8.0));
         assert_eq!(m.walls()[0].half_extents, [4.0, 4.0, 2.0]);
-        let Scene::Gather(g) = Scene::load("gather").unwrap() else {
+        let Scene::Gather(g) = crate::env::scenes::load("gather").unwrap() else {
             panic!("gather")
         };
         assert_eq!(
@@ -612,7 +574,7 @@ mod tests {
             (8, 8, 10)
         );
         assert_eq!(g.arena.walls().len(), 4);
-        let Scene::Flagrun(f) = Scene::load("flagrun").unwrap() else {
+        let Scene::Flagrun(f) = crate::env::scenes::load("flagrun").unwrap() else {
             panic!("flagrun")
         };
         assert_eq!((f.flags.spread, f.flags.interval), (4.0, 25));
@@ -622,7 +584,9 @@ mod tests {
     }
 
     fn err(text: &str) -> String {
-        Scene::parse(text, "my.toml").unwrap_err().to_string()
+        crate::env::scenes::parse(text, "my.toml")
+            .unwrap_err()
+            .to_string()
     }
 
     #[test]
@@ -655,7 +619,9 @@ mod tests {
         assert!(e.contains("arena.half_size"), "{e}");
         let e = err(&GATHER_TOML.replace("kind = \"gather\"", "kind = \"forest\""));
         assert!(e.contains("forest"), "{e}");
-        let e = Scene::load("/no/such/scene.toml").unwrap_err().to_string();
+        let e = crate::env::scenes::load("/no/such/scene.toml")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("/no/such/scene.toml"), "{e}");
     }
 }

@@ -28,7 +28,6 @@ use crate::hash::{Fingerprint, Fnv1a};
 use crate::policy::{Init, Mlp};
 use crate::sim::physics::PhysicsConfig;
 use crate::sim::robot::RobotModel;
-use crate::sim::scene::Scene;
 
 /// The environment variable that stands in for the computed fingerprint.
 pub const OVERRIDE_VAR: &str = "SHES_BITS_FINGERPRINT";
@@ -68,7 +67,7 @@ pub fn compute() -> Fingerprint {
 /// The fixed computation's hash, its episode on `physics`.
 fn fingerprint_on(physics: PhysicsConfig) -> Fingerprint {
     let mut h = Fnv1a::new();
-    let scene = Scene::load("gather").expect("the built-in gather scene parses");
+    let scene = crate::env::scenes::load("gather").expect("the built-in gather scene parses");
     let model = RobotModel::ant().expect("the built-in Ant loads");
     let n = model.actuators.len();
     let world = Scenario {

@@ -480,7 +480,7 @@ mod tests {
         c.set("randomize_friction=0.2").unwrap();
         assert_eq!(TrainConfig::from_file(&c.to_toml(), "x").unwrap(), c);
         let robot = crate::sim::robot::RobotModel::ant().unwrap();
-        let scene = crate::sim::scene::Scene::load("flagrun").unwrap();
+        let scene = crate::env::scenes::load("flagrun").unwrap();
         let scenario = c.scenario(scene, robot);
         assert_eq!(scenario.randomize.contact, 0.7);
         assert_eq!(scenario.randomize.friction, 0.2);

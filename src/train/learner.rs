@@ -237,10 +237,9 @@ pub fn build(config: &TrainConfig, scenario: &Scenario) -> Result<Box<dyn Learne
         .fold(0.0, f64::max) as f32;
     let learner: Box<dyn Learner> = match config.method {
         MethodName::Shes => {
-            let directions = match (&scenario.scene, config.onehot_directions) {
-                (_, n) if n > 0 => n,
-                (Scene::Gather(g), _) => g.sensors.bins,
-                (Scene::Maze(_) | Scene::Flagrun(_) | Scene::Open(_), _) => 8,
+            let directions = match config.onehot_directions {
+                0 => (crate::env::scenes::of(&scenario.scene).directions)(&scenario.scene),
+                n => n,
             };
             let primitive_obs = match config.primitive_obs {
                 PrimitiveObs::Robot => probe.robot_obs(),

@@ -53,7 +53,6 @@ use crate::es::evaluator::{self, Evaluator};
 use crate::es::{EsState, NoiseTable, checkpoint};
 use crate::hash::Fingerprint;
 use crate::sim::robot::RobotFiles;
-use crate::sim::scene::Scene;
 use provenance::{BitsSwitch, Provenance};
 
 /// One line of `metrics.jsonl`.
@@ -201,8 +200,8 @@ impl Run {
                 dir.display()
             );
         }
-        let (text, file) = Scene::text(&config.scene)?;
-        let scene = Scene::parse(&text, &file)?;
+        let (text, file) = crate::env::scenes::text(&config.scene)?;
+        let scene = crate::env::scenes::parse(&text, &file)?;
         let world = config.scenario(scene, robot.model()?);
         let learner = learner::build(&config, &world)?;
         let mut state = learner.initial_state();
@@ -378,7 +377,7 @@ impl Run {
     ) -> Result<Run> {
         config.validate()?;
         let scene_file = dir.join("scene.toml").display().to_string();
-        let scene = Scene::parse(&scene_text, &scene_file)?;
+        let scene = crate::env::scenes::parse(&scene_text, &scene_file)?;
         let world = config.scenario(scene, robot.model()?);
         let learner = learner::build(&config, &world)?;
         Ok(Run {

@@ -224,9 +224,9 @@ impl Setting {
             .map_err(|e| anyhow::anyhow!("{file}: {key}: {e}"))?;
         // The scene is read now, so that a bad one stops the sweep before
         // any run folder is made.
-        let (text, scene_file) = crate::sim::scene::Scene::text(&config.scene)
+        let (text, scene_file) = crate::env::scenes::text(&config.scene)
             .with_context(|| format!("{file}: {key}: scene"))?;
-        crate::sim::scene::Scene::parse(&text, &scene_file)
+        crate::env::scenes::parse(&text, &scene_file)
             .with_context(|| format!("{file}: {key}: scene"))?;
         Ok(Setting { name, config })
     }

@@ -44,8 +44,10 @@ impl Trained {
             .filter(|run| run.join("config.toml").exists());
         let run_scene = run.map(|r| r.join("scene.toml")).filter(|p| p.exists());
         let scene = match run_scene {
-            Some(p) => Scene::parse(&crate::fsutil::read_text(&p)?, &p.display().to_string())?,
-            None => Scene::load(&config.scene)?,
+            Some(p) => {
+                crate::env::scenes::parse(&crate::fsutil::read_text(&p)?, &p.display().to_string())?
+            }
+            None => crate::env::scenes::load(&config.scene)?,
         };
         let robot = match run {
             Some(r) => super::run_robot(r, robot.as_ref())?,

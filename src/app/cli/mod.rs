@@ -16,7 +16,6 @@ use crate::env::{Mode, Scenario};
 use crate::hrl::ControllerKind;
 use crate::sim::physics::{Base, PhysicsConfig};
 use crate::sim::robot::{RobotFiles, RobotModel};
-use crate::sim::scene::Scene;
 use crate::train::{Method, NewBits, Outcome, Run, TrainConfig, Trained, learner};
 
 /// `println!` that hands a closed stdout (`shes eval --json | head -c 1`)
@@ -209,12 +208,18 @@ struct TraceArgs {
     robot: RobotArgs,
 }
 
+/// `--scene`'s help: the registry's names.
+fn scene_help(default: &str) -> String {
+    format!(
+        "A built-in scene ({}) or a scene file [default: {default}]",
+        crate::env::scenes::names()
+    )
+}
+
 /// `shes render`'s flags.
 #[derive(clap::Args, Debug)]
 struct RenderArgs {
-    /// A built-in scene (maze, gather, flagrun, ant) or a scene file [default: gather,
-    /// or the checkpoint's].
-    #[arg(long)]
+    #[arg(long, help = scene_help("gather, or the checkpoint's"))]
     scene: Option<String>,
     /// A trained checkpoint to run.
     #[arg(long, conflicts_with = "controls")]
@@ -266,8 +271,7 @@ struct BenchArgs {
 /// `shes train`'s flags.
 #[derive(clap::Args, Debug)]
 struct TrainArgs {
-    /// A built-in scene (maze, gather, flagrun, ant) or a scene file [default: gather].
-    #[arg(long)]
+    #[arg(long, help = scene_help("gather"))]
     scene: Option<String>,
     /// shes or es (the flat baseline) [default: shes].
     #[arg(long, value_enum)]
@@ -841,7 +845,7 @@ fn render_episode(args: RenderArgs) -> Result<()> {
             } = Trained::open(&path, robot.given()?)?;
             if let Some(s) = scene {
                 // Another scene: its networks must fit the checkpoint's.
-                world = config.scenario(Scene::load(&s)?, world.robot);
+                world = config.scenario(crate::env::scenes::load(&s)?, world.robot);
                 learner = learner::build(&config, &world)?;
                 state = learner::state_from(learner.as_ref(), state).map_err(|m| {
                     anyhow::anyhow!("{} does not fit --scene {s}: {m}", path.display())
@@ -856,7 +860,7 @@ fn render_episode(args: RenderArgs) -> Result<()> {
         }
         None => {
             let model = robot.load()?;
-            let scene = Scene::load(scene.as_deref().unwrap_or("gather"))?;
+            let scene = crate::env::scenes::load(scene.as_deref().unwrap_or("gather"))?;
             let rows = match controls {
                 Some(path) => read_controls(&path, &model)?,
                 None => Vec::new(),
