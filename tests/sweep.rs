@@ -105,6 +105,13 @@ fn a_sweep_runs_every_setting_and_seed_to_the_end_keeping_its_marks() {
     }
     assert_eq!(names, expected, "marks and latest only");
     assert_eq!(generations_done(&out), 16);
+    // Evaluated as a run trained straight is (eval_every = 2, and the
+    // last), not at the end of each one-generation step.
+    for run in RUNS {
+        let text = std::fs::read_to_string(out.join(run).join("metrics.jsonl")).unwrap();
+        let evaluated: Vec<bool> = text.lines().map(|l| l.contains("\"eval_score\"")).collect();
+        assert_eq!(evaluated, [false, true, false, true], "{run}");
+    }
     assert!(out.join("sweep.toml").exists());
     // Each run is a normal run folder: train --resume finds it done.
     let resumed = ok(shes()

@@ -127,6 +127,11 @@ pub struct Run {
     /// The generations whose checkpoints are kept as `gen-NNNNNN.ckpt`
     /// (a sweep's marks); `None`: every `checkpoint_every` and the last.
     pub marks: Option<Vec<u64>>,
+    /// The generation the run trains to in the end when its sessions stop
+    /// short of it (a sweep's one generation at a time): the closing
+    /// evaluation is there, not at every session's end. `None`: each
+    /// session's target.
+    pub last_generation: Option<u64>,
 }
 
 /// The robot of the run in `dir`: the files it recorded, or for a run made
@@ -232,6 +237,7 @@ impl Run {
             bits_switch: None,
             pending_provenance: Default::default(),
             marks: None,
+            last_generation: None,
         };
         if run.config.init_primitive.is_some() {
             // The seeded start, so that resuming never needs the seed file.
@@ -395,6 +401,7 @@ impl Run {
             bits_switch: None,
             pending_provenance: Default::default(),
             marks: None,
+            last_generation: None,
         })
     }
 
@@ -570,7 +577,8 @@ impl Run {
     fn metrics_line(&self, m: GenerationMetrics, t0: &Instant, generations: u64) -> MetricsLine {
         let g = self.generation();
         let every = self.config.eval_every;
-        let eval = (every > 0 && (g.is_multiple_of(every) || g == generations)).then(|| {
+        let last = self.last_generation.unwrap_or(generations);
+        let eval = (every > 0 && (g.is_multiple_of(every) || g == last)).then(|| {
             learner::evaluate(
                 self.learner.as_ref(),
                 &self.world,

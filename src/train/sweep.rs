@@ -301,6 +301,7 @@ pub fn run(
         .collect::<Result<_>>()?;
     for run in &mut runs {
         run.marks = Some(sweep.marks.clone());
+        run.last_generation = Some(sweep.generations);
     }
     let mut progress = SweepProgress::new(sweep, &runs, options.quiet);
     let deadline = options
