@@ -10,7 +10,7 @@ from . import _core
 
 
 def _toml(value) -> str:
-    """A TOML value for ``--set key=value``."""
+    """A config value as TOML."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, (int, float)):
@@ -40,27 +40,28 @@ def train(
     stops after the last completed generation is checkpointed and raises
     ``KeyboardInterrupt``.
     """
-    args: list[str] = []
     if resume is not None:
         if config is not None or out is not None:
             raise ValueError("resume continues a run with its saved config: no config or out")
-        args += ["--resume", os.fspath(resume)]
-    elif isinstance(config, (str, os.PathLike)):
-        args += ["--config", os.fspath(config)]
+        run = _core.train(resume=os.fspath(resume), generations=generations, threads=threads, quiet=quiet)
+        return pathlib.Path(run)
+    table, config_file = None, None
+    if isinstance(config, (str, os.PathLike)):
+        config_file = os.fspath(config)
     elif isinstance(config, dict):
-        for key, value in config.items():
-            args += ["--set", f"{key}={_toml(value)}"]
+        # The keys as a TOML table: the config itself, not command-line text.
+        table = "\n".join(f"{key} = {_toml(value)}" for key, value in config.items())
     elif config is not None:
         raise TypeError("config is a path or a dict")
-    if out is not None:
-        args += ["--out", os.fspath(out)]
-    if generations is not None:
-        args += ["--generations", str(int(generations))]
-    if threads is not None:
-        args += ["--threads", str(int(threads))]
-    if quiet:
-        args.append("--quiet")
-    return pathlib.Path(_core.train(args))
+    run = _core.train(
+        config=table,
+        config_file=config_file,
+        out=None if out is None else os.fspath(out),
+        generations=generations,
+        threads=threads,
+        quiet=quiet,
+    )
+    return pathlib.Path(run)
 
 
 def eval(checkpoint, episodes: int = 10, seed: int | None = None, threads: int | None = None) -> dict:

@@ -21,14 +21,13 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
 
-use shes::app::cli;
 use shes::app::raster;
 use shes::env::{Env as RustEnv, Info, Mode, Scenario};
 use shes::rng::derive_seed;
 use shes::sim::physics::StaticBox;
 use shes::sim::robot::RobotFiles;
-use shes::sim::scene::Scene;
-use shes::train::Trained;
+use shes::train::session::{Session, Start};
+use shes::train::{NewBits, TrainConfig, Trained};
 use shes::train::{Outcome, learner::Actor};
 
 /// An error for Python, with its whole chain.
@@ -500,15 +499,46 @@ impl Policy {
     }
 }
 
-/// Runs `shes train ARGS` with the GIL released; Ctrl-C stops it after the
-/// last completed generation is checkpointed and raises KeyboardInterrupt.
-/// Returns the run folder.
+/// Trains with the GIL released, as `shes train` does: a new run of the
+/// config (the defaults, then `config_file`'s keys, then `config`'s, a TOML
+/// table's text) in `out`, or the run `resume` names; Ctrl-C stops it
+/// after the last completed generation is checkpointed and raises
+/// KeyboardInterrupt. Returns the run folder.
 #[pyfunction]
-fn train(py: Python<'_>, args: Vec<String>) -> PyResult<String> {
+#[pyo3(signature = (config = None, config_file = None, out = None, resume = None, generations = None, threads = None, quiet = true))]
+#[allow(clippy::too_many_arguments)]
+fn train(
+    py: Python<'_>,
+    config: Option<String>,
+    config_file: Option<PathBuf>,
+    out: Option<PathBuf>,
+    resume: Option<PathBuf>,
+    generations: Option<u64>,
+    threads: Option<usize>,
+    quiet: bool,
+) -> PyResult<String> {
+    let start = match resume {
+        Some(dir) => Start::Resume {
+            dir,
+            robot: None,
+            new_bits: NewBits::Refuse,
+        },
+        None => Start::New {
+            config: python_config(config.as_deref(), config_file.as_deref())
+                .map_err(value_error)?,
+            dir: out,
+            robot: None,
+        },
+    };
+    let session = Session {
+        generations: generations.unwrap_or(shes::train::session::DEFAULT_GENERATIONS),
+        threads,
+        quiet,
+    };
     let cancel = Arc::new(AtomicBool::new(false));
     let session = {
-        let (args, cancel) = (args.clone(), cancel.clone());
-        std::thread::spawn(move || cli::train_with(&args, &cancel))
+        let cancel = cancel.clone();
+        std::thread::spawn(move || shes::train::session::train(start, &session, &cancel))
     };
     // Python sees signals only on its main thread, between bytecodes: poll.
     let mut interrupted = None;
@@ -531,6 +561,22 @@ fn train(py: Python<'_>, args: Vec<String>) -> PyResult<String> {
         ))),
         (Outcome::Finished, _) => Ok(dir.display().to_string()),
     }
+}
+
+/// The defaults, then `file`'s keys, then those of the TOML table `text`
+/// (each as `--set` would set it: an unknown key or a bad value is an
+/// error naming it).
+fn python_config(text: Option<&str>, file: Option<&Path>) -> anyhow::Result<TrainConfig> {
+    let mut config = match file {
+        Some(path) => {
+            TrainConfig::from_file(&shes::fsutil::read_text(path)?, &path.display().to_string())?
+        }
+        None => TrainConfig::default(),
+    };
+    if let Some(text) = text {
+        config.set_all(text, "config")?;
+    }
+    Ok(config)
 }
 
 /// The evaluation protocol on a checkpoint, as `shes eval --json` prints it

@@ -29,6 +29,53 @@ use crate::es::work::{Outcome, WorkItem};
 use crate::hash::Fingerprint;
 use crate::train::Run;
 
+/// `shes train --mpi` on every rank: rank 0 opens or creates the run of
+/// `start` and shares it (after the ranks agree on the bits, so nothing is
+/// written on a mismatch); each rank trains its share of every generation
+/// on `session.threads` threads.
+pub fn train(
+    start: crate::train::session::Start,
+    session: &crate::train::session::Session,
+    cancel: &Arc<AtomicBool>,
+) -> Result<(crate::train::Outcome, std::path::PathBuf)> {
+    use crate::train::session;
+    // Checked before a run folder is made.
+    let threads = crate::es::evaluator::thread_pool(session.threads)?.current_num_threads();
+    let mpi = Mpi::init()?;
+    let quiet = session.quiet;
+    // Before rank 0 writes anything.
+    // (A rank whose fingerprint override is malformed takes part as 0.)
+    let bits = crate::train::bits::current();
+    mpi.agree_on_bits(bits.as_ref().map_or(Fingerprint(0), |b| *b))?;
+    bits?;
+    let made = (mpi.rank() == 0).then(|| session::open(start, cancel));
+    let mut run = mpi.share_run(made, cancel.clone())?;
+    // MPI is called from this (the main) thread only: the rank's threads
+    // are the global pool, which every parallel loop of the step uses.
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build_global()
+        .map_err(|e| anyhow::anyhow!("cannot start the rank's threads: {e}"))?;
+    let rank_quiet = quiet || mpi.rank() != 0;
+    session::announce(&run, threads, Some(mpi.ranks()), rank_quiet);
+    let noise = session::noise_table(&run, rank_quiet);
+    let evaluator = mpi.evaluator();
+    let outcome = run.train_until(session.generations, &noise, &evaluator, quiet)?;
+    let t = evaluator.traffic();
+    if !quiet && mpi.rank() == 0 && t.generations > 0 {
+        let per = |x: f64| x / t.generations as f64;
+        eprintln!(
+            "MPI, per generation: {:.1} kB of outcomes gathered to every rank ({:.1} kB from rank 0), \
+             {:.2} ms in the gather, {:.0} ms waiting for the slowest rank",
+            per(t.bytes_gathered as f64) / 1e3,
+            per(t.bytes_sent as f64) / 1e3,
+            per(t.gather_s) * 1e3,
+            per(t.wait_s) * 1e3
+        );
+    }
+    Ok((outcome, run.dir))
+}
+
 /// MPI, initialised; finalised when dropped.
 pub struct Mpi {
     _universe: mpi::environment::Universe,

@@ -286,6 +286,19 @@ impl TrainConfig {
         Ok(())
     }
 
+    /// Sets every key of the TOML table `text` (`source` names it in
+    /// errors), each as [`TrainConfig::set_value`] would.
+    pub fn set_all(&mut self, text: &str, source: &str) -> Result<(), ConfigError> {
+        let table: toml::Table = toml::from_str(text).map_err(|e| ConfigError::File {
+            file: source.into(),
+            message: e.to_string(),
+        })?;
+        for (key, value) in table {
+            self.set_value(&key, value)?;
+        }
+        Ok(())
+    }
+
     /// The config as a TOML table (its keys as `config.toml` writes them).
     pub fn to_table(&self) -> toml::Table {
         toml::from_str(&self.to_toml()).expect("round trip")

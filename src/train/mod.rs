@@ -31,6 +31,7 @@ pub mod flat;
 pub mod learner;
 pub mod plot;
 pub mod provenance;
+pub mod session;
 pub mod sweep;
 pub mod tensorboard;
 pub mod trained;
