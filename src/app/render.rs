@@ -9,7 +9,35 @@ use crate::train::chart::escape;
 
 /// The SVG text of a record.
 pub fn svg(record: &EpisodeRecord) -> String {
-    // World bounds: walls, path, objects, targets, plus a margin.
+    let (lo, hi) = bounds(record);
+    let (w, h) = (hi[0] - lo[0], hi[1] - lo[1]);
+    let map = Map {
+        lo,
+        hi,
+        px: 600.0 / w.max(h),
+    };
+    // 30 px of title on top, 44 px of scale and legend below.
+    let (width, height) = (w * map.px, h * map.px + 30.0 + 44.0);
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width:.0}" height="{height:.0}" font-family="sans-serif" font-size="13">"#
+    );
+    let _ = writeln!(s, r##"<rect width="100%" height="100%" fill="#fafaf7"/>"##);
+    let _ = writeln!(s, r#"<text x="8" y="20">{}</text>"#, escape(&record.title));
+    walls(&mut s, record, &map);
+    objects(&mut s, record, &map);
+    targets(&mut s, record, &map);
+    goals(&mut s, record, &map);
+    path(&mut s, record, &map);
+    legend(&mut s, record, map.px, h * map.px + 30.0);
+    s.push_str("</svg>\n");
+    s
+}
+
+/// The world's (x, y) box a record shows: walls, path, objects, targets,
+/// plus a margin.
+fn bounds(record: &EpisodeRecord) -> ([f64; 2], [f64; 2]) {
     let mut lo = [f64::INFINITY; 2];
     let mut hi = [f64::NEG_INFINITY; 2];
     let mut grow = |p: [f64; 2], r: f64| {
@@ -49,35 +77,47 @@ pub fn svg(record: &EpisodeRecord) -> String {
         lo = [-1.0, -1.0];
         hi = [1.0, 1.0];
     }
-    let (w, h) = (hi[0] - lo[0], hi[1] - lo[1]);
-    let px = 600.0 / w.max(h);
-    // 30 px of title on top, 44 px of scale and legend below.
-    let (width, height) = (w * px, h * px + 30.0 + 44.0);
-    // World (x, y) to picture coordinates: y up, 30 px of title on top.
-    let to = |p: [f64; 2]| ((p[0] - lo[0]) * px, 30.0 + (hi[1] - p[1]) * px);
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width:.0}" height="{height:.0}" font-family="sans-serif" font-size="13">"#
-    );
-    let _ = writeln!(s, r##"<rect width="100%" height="100%" fill="#fafaf7"/>"##);
-    let _ = writeln!(s, r#"<text x="8" y="20">{}</text>"#, escape(&record.title));
+    (lo, hi)
+}
+
+/// World metres to picture pixels: y up, 30 px of title on top.
+struct Map {
+    lo: [f64; 2],
+    hi: [f64; 2],
+    /// Pixels per metre.
+    px: f64,
+}
+
+impl Map {
+    fn to(&self, p: [f64; 2]) -> (f64, f64) {
+        (
+            (p[0] - self.lo[0]) * self.px,
+            30.0 + (self.hi[1] - p[1]) * self.px,
+        )
+    }
+}
+
+fn walls(s: &mut String, record: &EpisodeRecord, map: &Map) {
     for wall in &record.walls {
-        let (x, y) = to([
+        let (x, y) = map.to([
             wall.center[0] - wall.half_extents[0],
             wall.center[1] + wall.half_extents[1],
         ]);
         let _ = writeln!(
             s,
             r##"<rect x="{x:.1}" y="{y:.1}" width="{:.1}" height="{:.1}" fill="#6b6b6b" stroke="#4a4a4a"/>"##,
-            2.0 * wall.half_extents[0] * px,
-            2.0 * wall.half_extents[1] * px
+            2.0 * wall.half_extents[0] * map.px,
+            2.0 * wall.half_extents[1] * map.px
         );
     }
+}
+
+/// Apples green, bombs red; eaten ones crossed out.
+fn objects(s: &mut String, record: &EpisodeRecord, map: &Map) {
     for o in &record.objects {
-        let (x, y) = to(o.position);
+        let (x, y) = map.to(o.position);
         let colour = if o.apple { "#2e9d3a" } else { "#d1342f" };
-        let r = 0.35 * px;
+        let r = 0.35 * map.px;
         match o.eaten_at {
             None => {
                 let _ = writeln!(
@@ -105,13 +145,17 @@ pub fn svg(record: &EpisodeRecord) -> String {
             }
         }
     }
+}
+
+/// The targets, each with its success radius when it has one.
+fn targets(s: &mut String, record: &EpisodeRecord, map: &Map) {
     for &t in &record.targets {
-        let (x, y) = to(t);
+        let (x, y) = map.to(t);
         if let Some(radius) = record.target_radius {
             let _ = writeln!(
                 s,
                 r##"<circle cx="{x:.1}" cy="{y:.1}" r="{:.1}" fill="#d1342f" fill-opacity="0.12" stroke="#d1342f" stroke-dasharray="4 3"/>"##,
-                radius * px
+                radius * map.px
             );
         }
         let _ = writeln!(
@@ -119,9 +163,13 @@ pub fn svg(record: &EpisodeRecord) -> String {
             r##"<circle cx="{x:.1}" cy="{y:.1}" r="5" fill="#d1342f"/>"##
         );
     }
+}
+
+/// Each goal the controller set, from where it was set.
+fn goals(s: &mut String, record: &EpisodeRecord, map: &Map) {
     for goal in &record.goals {
-        let (x1, y1) = to(goal.from);
-        let (x2, y2) = to(goal.target);
+        let (x1, y1) = map.to(goal.from);
+        let (x2, y2) = map.to(goal.target);
         let _ = writeln!(
             s,
             r##"<line x1="{x1:.1}" y1="{y1:.1}" x2="{x2:.1}" y2="{y2:.1}" stroke="#e08a1e" stroke-width="1" stroke-dasharray="3 2"/>"##
@@ -131,12 +179,16 @@ pub fn svg(record: &EpisodeRecord) -> String {
             r##"<circle cx="{x2:.1}" cy="{y2:.1}" r="3.5" fill="#e08a1e"/>"##
         );
     }
+}
+
+/// The torso's path, its start filled and its end hollow.
+fn path(s: &mut String, record: &EpisodeRecord, map: &Map) {
     if let Some(&start) = record.path.first() {
         let points: Vec<String> = record
             .path
             .iter()
             .map(|&p| {
-                let (x, y) = to(p);
+                let (x, y) = map.to(p);
                 format!("{x:.1},{y:.1}")
             })
             .collect();
@@ -145,20 +197,17 @@ pub fn svg(record: &EpisodeRecord) -> String {
             r##"<polyline points="{}" fill="none" stroke="#1f5fbf" stroke-width="2"/>"##,
             points.join(" ")
         );
-        let (x, y) = to(start);
+        let (x, y) = map.to(start);
         let _ = writeln!(
             s,
             r##"<circle cx="{x:.1}" cy="{y:.1}" r="5" fill="#1f5fbf"/>"##
         );
-        let (x, y) = to(*record.path.last().expect("non-empty"));
+        let (x, y) = map.to(*record.path.last().expect("non-empty"));
         let _ = writeln!(
             s,
             r##"<circle cx="{x:.1}" cy="{y:.1}" r="4" fill="white" stroke="#1f5fbf" stroke-width="2"/>"##
         );
     }
-    legend(&mut s, record, px, h * px + 30.0);
-    s.push_str("</svg>\n");
-    s
 }
 
 /// A metre scale bar and a key to what the picture holds, below the map

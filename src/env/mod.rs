@@ -204,7 +204,7 @@ impl Scenario {
     /// the nominal physics: domain randomisation is for training.
     pub fn env(&self, mode: Mode) -> Box<dyn Env> {
         let randomize = match mode {
-            Mode::Training => self.randomize.clone(),
+            Mode::Training => self.randomize,
             Mode::Evaluation => Randomization::default(),
         };
         let entry = scenes::of(&self.scene);

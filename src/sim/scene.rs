@@ -263,187 +263,216 @@ impl Scene {
 
     /// Checks the values; the error names the file and the field.
     pub fn validate(&self, file: &str) -> Result<(), SceneError> {
-        let bad = |field: &str, message: String| {
-            Err(SceneError::Invalid {
-                file: file.to_string(),
-                field: field.to_string(),
-                message,
-            })
+        let common = || -> Check {
+            if self.episode_steps() == 0 {
+                return bad("episode_steps", "must be at least 1".into());
+            }
+            if !self.start().position.iter().all(|v| v.is_finite()) {
+                return bad("start.position", "must be finite".into());
+            }
+            Ok(())
         };
-        let positive = |v: f64| v.is_finite() && v > 0.0;
-        if self.episode_steps() == 0 {
-            return bad("episode_steps", "must be at least 1".into());
+        let checked = common().and_then(|()| match self {
+            Scene::Maze(m) => m.check(),
+            Scene::Gather(g) => g.check(),
+            Scene::Flagrun(f) => f.check(),
+            Scene::Open(o) => o.check(),
+        });
+        checked.map_err(|(field, message)| SceneError::Invalid {
+            file: file.to_string(),
+            field,
+            message,
+        })
+    }
+}
+
+/// A check's verdict: the field at fault and what is wrong with it.
+type Check = Result<(), (String, String)>;
+
+fn bad(field: &str, message: String) -> Check {
+    Err((field.to_string(), message))
+}
+
+fn positive(v: f64) -> bool {
+    v.is_finite() && v > 0.0
+}
+
+/// The checks an open walled square and a height band share.
+fn check_arena(a: &Arena, t: &Termination) -> Check {
+    for (field, v) in [
+        ("arena.half_size", a.half_size),
+        ("arena.wall_thickness", a.wall_thickness),
+        ("arena.wall_height", a.wall_height),
+    ] {
+        if !positive(v) {
+            return bad(field, "must be > 0".into());
         }
-        if !self.start().position.iter().all(|v| v.is_finite()) {
-            return bad("start.position", "must be finite".into());
+    }
+    if !(t.min_z.is_finite() && t.max_z.is_finite() && t.min_z < t.max_z) {
+        return bad("termination", "need finite min_z < max_z".into());
+    }
+    if !t.dying_penalty.is_finite() {
+        return bad("termination.dying_penalty", "must be finite".into());
+    }
+    Ok(())
+}
+
+impl MazeScene {
+    /// The values' checks (the kind's own; [`Scene::validate`] adds the
+    /// file and those every scene shares).
+    fn check(&self) -> Check {
+        if !positive(self.maze.block_size) {
+            return bad("maze.block_size", "must be > 0".into());
         }
-        match self {
-            Scene::Maze(m) => {
-                if !positive(m.maze.block_size) {
-                    return bad("maze.block_size", "must be > 0".into());
-                }
-                if !positive(m.maze.block_height) {
-                    return bad("maze.block_height", "must be > 0".into());
-                }
-                let rows = &m.maze.grid;
-                if rows.is_empty() {
-                    return bad("maze.grid", "has no rows".into());
-                }
-                let width = rows[0].chars().count();
-                let mut robots = 0;
-                for (i, row) in rows.iter().enumerate() {
-                    if row.chars().count() != width {
+        if !positive(self.maze.block_height) {
+            return bad("maze.block_height", "must be > 0".into());
+        }
+        let rows = &self.maze.grid;
+        if rows.is_empty() {
+            return bad("maze.grid", "has no rows".into());
+        }
+        let width = rows[0].chars().count();
+        let mut robots = 0;
+        for (i, row) in rows.iter().enumerate() {
+            if row.chars().count() != width {
+                return bad(
+                    &format!("maze.grid[{i}]"),
+                    format!("has {} cells, row 0 has {width}", row.chars().count()),
+                );
+            }
+            for c in row.chars() {
+                match c {
+                    'R' => robots += 1,
+                    'B' | 'E' => {}
+                    other => {
                         return bad(
                             &format!("maze.grid[{i}]"),
-                            format!("has {} cells, row 0 has {width}", row.chars().count()),
+                            format!("unknown cell '{other}' (B, R or E)"),
                         );
                     }
-                    for c in row.chars() {
-                        match c {
-                            'R' => robots += 1,
-                            'B' | 'E' => {}
-                            other => {
-                                return bad(
-                                    &format!("maze.grid[{i}]"),
-                                    format!("unknown cell '{other}' (B, R or E)"),
-                                );
-                            }
-                        }
-                    }
-                }
-                if robots != 1 {
-                    return bad(
-                        "maze.grid",
-                        format!("needs exactly one 'R' cell, found {robots}"),
-                    );
-                }
-                let t = &m.training;
-                for (field, r) in [
-                    ("training.target_x", t.target_x),
-                    ("training.target_y", t.target_y),
-                ] {
-                    if !(r[0].is_finite() && r[1].is_finite() && r[0] < r[1]) {
-                        return bad(field, "must be [low, high] with low < high".into());
-                    }
-                }
-                if !(t.target_clearance.is_finite() && t.target_clearance >= 0.0) {
-                    return bad("training.target_clearance", "must be >= 0".into());
-                }
-                if m.free_fraction_of_target_box() < 0.01 {
-                    return bad(
-                        "training",
-                        "almost no free space to draw targets from".into(),
-                    );
-                }
-                if !m.evaluation.target.iter().all(|v| v.is_finite())
-                    || !positive(m.evaluation.success_radius)
-                {
-                    return bad(
-                        "evaluation",
-                        "target must be finite and success_radius > 0".into(),
-                    );
                 }
             }
-            Scene::Gather(g) => {
-                let a = &g.arena;
-                Self::validate_arena(a, &g.termination, file)?;
-                let o = &g.objects;
-                if !positive(o.spawn_half_size) || o.spawn_half_size > a.half_size {
-                    return bad(
-                        "objects.spawn_half_size",
-                        "must be > 0 and inside the arena".into(),
-                    );
-                }
-                if !(o.min_start_distance.is_finite() && o.min_start_distance >= 0.0) {
-                    return bad("objects.min_start_distance", "must be >= 0".into());
-                }
-                if o.min_start_distance >= o.spawn_half_size {
-                    return bad(
-                        "objects.min_start_distance",
-                        "leaves no room to spawn objects".into(),
-                    );
-                }
-                if !positive(o.catch_radius) {
-                    return bad("objects.catch_radius", "must be > 0".into());
-                }
-                if o.apples + o.bombs > 10_000 {
-                    return bad("objects", "at most 10000 apples and bombs".into());
-                }
-                let s = &g.sensors;
-                if s.bins == 0 || s.bins > 1000 {
-                    return bad("sensors.bins", "must be in 1..=1000".into());
-                }
-                if !(positive(s.span) && s.span <= std::f64::consts::TAU + 1e-9) {
-                    return bad("sensors.span", "must be in (0, 2π]".into());
-                }
-                if !positive(s.range) {
-                    return bad("sensors.range", "must be > 0".into());
-                }
+        }
+        if robots != 1 {
+            return bad(
+                "maze.grid",
+                format!("needs exactly one 'R' cell, found {robots}"),
+            );
+        }
+        let t = &self.training;
+        for (field, r) in [
+            ("training.target_x", t.target_x),
+            ("training.target_y", t.target_y),
+        ] {
+            if !(r[0].is_finite() && r[1].is_finite() && r[0] < r[1]) {
+                return bad(field, "must be [low, high] with low < high".into());
             }
-            Scene::Flagrun(f) => {
-                Self::validate_arena(&f.arena, &f.termination, file)?;
-                let r = &f.flags;
-                if !positive(r.spread) {
-                    return bad("flags.spread", "must be > 0".into());
-                }
-                // The draw square must hold points at least min_distance away.
-                if !(r.min_distance.is_finite()
-                    && r.min_distance >= 0.0
-                    && r.min_distance < 0.9 * r.spread)
-                {
-                    return bad(
-                        "flags.min_distance",
-                        "must be >= 0 and below 0.9 x flags.spread".into(),
-                    );
-                }
-                if r.interval == 0 {
-                    return bad("flags.interval", "must be at least 1".into());
-                }
-            }
-            Scene::Open(o) => {
-                let t = &o.termination;
-                if !(t.min_z.is_finite() && t.max_z.is_finite() && t.min_z < t.max_z) {
-                    return bad("termination", "need finite min_z < max_z".into());
-                }
-                let w = &o.reward;
-                for (field, v) in [
-                    ("reward.forward_weight", w.forward_weight),
-                    ("reward.healthy_reward", w.healthy_reward),
-                    ("reward.ctrl_cost_weight", w.ctrl_cost_weight),
-                    ("termination.dying_penalty", t.dying_penalty),
-                ] {
-                    if !v.is_finite() {
-                        return bad(field, "must be finite".into());
-                    }
-                }
-            }
+        }
+        if !(t.target_clearance.is_finite() && t.target_clearance >= 0.0) {
+            return bad("training.target_clearance", "must be >= 0".into());
+        }
+        if self.free_fraction_of_target_box() < 0.01 {
+            return bad(
+                "training",
+                "almost no free space to draw targets from".into(),
+            );
+        }
+        if !self.evaluation.target.iter().all(|v| v.is_finite())
+            || !positive(self.evaluation.success_radius)
+        {
+            return bad(
+                "evaluation",
+                "target must be finite and success_radius > 0".into(),
+            );
         }
         Ok(())
     }
+}
 
-    /// The checks an open walled square and a height band share.
-    fn validate_arena(a: &Arena, t: &Termination, file: &str) -> Result<(), SceneError> {
-        let bad = |field: &str, message: &str| {
-            Err(SceneError::Invalid {
-                file: file.to_string(),
-                field: field.to_string(),
-                message: message.to_string(),
-            })
-        };
-        for (field, v) in [
-            ("arena.half_size", a.half_size),
-            ("arena.wall_thickness", a.wall_thickness),
-            ("arena.wall_height", a.wall_height),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return bad(field, "must be > 0");
-            }
+impl GatherScene {
+    /// The values' checks (the kind's own; [`Scene::validate`] adds the
+    /// file and those every scene shares).
+    fn check(&self) -> Check {
+        let a = &self.arena;
+        check_arena(a, &self.termination)?;
+        let o = &self.objects;
+        if !positive(o.spawn_half_size) || o.spawn_half_size > a.half_size {
+            return bad(
+                "objects.spawn_half_size",
+                "must be > 0 and inside the arena".into(),
+            );
         }
+        if !(o.min_start_distance.is_finite() && o.min_start_distance >= 0.0) {
+            return bad("objects.min_start_distance", "must be >= 0".into());
+        }
+        if o.min_start_distance >= o.spawn_half_size {
+            return bad(
+                "objects.min_start_distance",
+                "leaves no room to spawn objects".into(),
+            );
+        }
+        if !positive(o.catch_radius) {
+            return bad("objects.catch_radius", "must be > 0".into());
+        }
+        if o.apples + o.bombs > 10_000 {
+            return bad("objects", "at most 10000 apples and bombs".into());
+        }
+        let s = &self.sensors;
+        if s.bins == 0 || s.bins > 1000 {
+            return bad("sensors.bins", "must be in 1..=1000".into());
+        }
+        if !(positive(s.span) && s.span <= std::f64::consts::TAU + 1e-9) {
+            return bad("sensors.span", "must be in (0, 2π]".into());
+        }
+        if !positive(s.range) {
+            return bad("sensors.range", "must be > 0".into());
+        }
+        Ok(())
+    }
+}
+
+impl FlagrunScene {
+    /// The values' checks (the kind's own; [`Scene::validate`] adds the
+    /// file and those every scene shares).
+    fn check(&self) -> Check {
+        check_arena(&self.arena, &self.termination)?;
+        let r = &self.flags;
+        if !positive(r.spread) {
+            return bad("flags.spread", "must be > 0".into());
+        }
+        // The draw square must hold points at least min_distance away.
+        if !(r.min_distance.is_finite() && r.min_distance >= 0.0 && r.min_distance < 0.9 * r.spread)
+        {
+            return bad(
+                "flags.min_distance",
+                "must be >= 0 and below 0.9 x flags.spread".into(),
+            );
+        }
+        if r.interval == 0 {
+            return bad("flags.interval", "must be at least 1".into());
+        }
+        Ok(())
+    }
+}
+
+impl OpenScene {
+    /// The values' checks (the kind's own; [`Scene::validate`] adds the
+    /// file and those every scene shares).
+    fn check(&self) -> Check {
+        let t = &self.termination;
         if !(t.min_z.is_finite() && t.max_z.is_finite() && t.min_z < t.max_z) {
-            return bad("termination", "need finite min_z < max_z");
+            return bad("termination", "need finite min_z < max_z".into());
         }
-        if !t.dying_penalty.is_finite() {
-            return bad("termination.dying_penalty", "must be finite");
+        let w = &self.reward;
+        for (field, v) in [
+            ("reward.forward_weight", w.forward_weight),
+            ("reward.healthy_reward", w.healthy_reward),
+            ("reward.ctrl_cost_weight", w.ctrl_cost_weight),
+            ("termination.dying_penalty", t.dying_penalty),
+        ] {
+            if !v.is_finite() {
+                return bad(field, "must be finite".into());
+            }
         }
         Ok(())
     }

@@ -127,51 +127,104 @@ pub fn panel(svg: &mut String, frame: &Frame, title: &str, x_label: &str, series
         );
         return;
     }
-    let x_hi = all.iter().map(|p| p.0).fold(f64::MIN, f64::max);
-    let x_hi = if x_hi > 0.0 { x_hi } else { 1.0 };
-    let (mut y_lo, mut y_hi) = all
-        .iter()
-        .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
-    if y_hi - y_lo < 1e-9 {
-        y_hi += 0.5;
-        y_lo -= 0.5;
-    }
-    let pad = 0.05 * (y_hi - y_lo);
-    let (y_lo, y_hi) = (y_lo - pad, y_hi + pad);
-    let sx = |x: f64| left + x / x_hi * (right - left);
-    let sy = |y: f64| bottom - (y - y_lo) / (y_hi - y_lo) * (bottom - top);
-    let xt = ticks(0.0, x_hi, 5);
-    let x_step = xt.get(1).map_or(1.0, |b| b - xt[0]);
-    for &t in &xt {
-        let x = sx(t);
-        let _ = writeln!(
-            svg,
-            r##"<line x1="{x:.1}" y1="{top}" x2="{x:.1}" y2="{bottom}" stroke="#e5e5e5"/><text x="{x:.1}" y="{}" text-anchor="middle" fill="#444">{}</text>"##,
-            bottom + 12.0,
-            label(t, x_step)
-        );
-    }
-    let yt = ticks(y_lo, y_hi, 5);
-    let y_step = yt.get(1).map_or(1.0, |b| b - yt[0]);
-    for &t in &yt {
-        let y = sy(t);
-        let _ = writeln!(
-            svg,
-            r##"<line x1="{left}" y1="{y:.1}" x2="{right}" y2="{y:.1}" stroke="#e5e5e5"/><text x="{}" y="{:.1}" text-anchor="end" fill="#444">{}</text>"##,
-            left - 3.0,
-            y + 3.5,
-            label(t, y_step)
-        );
-    }
-    let _ = writeln!(
-        svg,
-        r##"<text x="{}" y="{}" text-anchor="middle" fill="#444">{}</text>"##,
-        (left + right) / 2.0,
-        bottom + 25.0,
-        escape(x_label)
-    );
+    let a = Axes::fitting(&all, [left, right, top, bottom]);
+    a.grid(svg, x_label);
     let mut legend = 0;
     for s in series.iter().filter(|s| !s.is_empty()) {
+        a.mark(svg, s);
+        if s.name.is_empty() {
+            continue;
+        }
+        a.legend_entry(svg, s, legend);
+        legend += 1;
+    }
+}
+
+/// A panel's plotting area and the data range it shows: x from 0.
+struct Axes {
+    left: f64,
+    right: f64,
+    top: f64,
+    bottom: f64,
+    x_hi: f64,
+    y_lo: f64,
+    y_hi: f64,
+}
+
+impl Axes {
+    /// Axes for the points `all` (finite, not empty) in the area
+    /// [left, right, top, bottom]: y padded by 5%.
+    fn fitting(all: &[(f64, f64)], [left, right, top, bottom]: [f64; 4]) -> Axes {
+        let x_hi = all.iter().map(|p| p.0).fold(f64::MIN, f64::max);
+        let x_hi = if x_hi > 0.0 { x_hi } else { 1.0 };
+        let (mut y_lo, mut y_hi) = all
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
+        if y_hi - y_lo < 1e-9 {
+            y_hi += 0.5;
+            y_lo -= 0.5;
+        }
+        let pad = 0.05 * (y_hi - y_lo);
+        Axes {
+            left,
+            right,
+            top,
+            bottom,
+            x_hi,
+            y_lo: y_lo - pad,
+            y_hi: y_hi + pad,
+        }
+    }
+
+    fn sx(&self, x: f64) -> f64 {
+        self.left + x / self.x_hi * (self.right - self.left)
+    }
+
+    fn sy(&self, y: f64) -> f64 {
+        self.bottom - (y - self.y_lo) / (self.y_hi - self.y_lo) * (self.bottom - self.top)
+    }
+
+    /// Gridlines with their tick labels, and the x axis's label.
+    fn grid(&self, svg: &mut String, x_label: &str) {
+        let (left, right, top, bottom) = (self.left, self.right, self.top, self.bottom);
+        let (x_hi, y_lo, y_hi) = (self.x_hi, self.y_lo, self.y_hi);
+        let (sx, sy) = (|x| self.sx(x), |y| self.sy(y));
+        let xt = ticks(0.0, x_hi, 5);
+        let x_step = xt.get(1).map_or(1.0, |b| b - xt[0]);
+        for &t in &xt {
+            let x = sx(t);
+            let _ = writeln!(
+                svg,
+                r##"<line x1="{x:.1}" y1="{top}" x2="{x:.1}" y2="{bottom}" stroke="#e5e5e5"/><text x="{x:.1}" y="{}" text-anchor="middle" fill="#444">{}</text>"##,
+                bottom + 12.0,
+                label(t, x_step)
+            );
+        }
+        let yt = ticks(y_lo, y_hi, 5);
+        let y_step = yt.get(1).map_or(1.0, |b| b - yt[0]);
+        for &t in &yt {
+            let y = sy(t);
+            let _ = writeln!(
+                svg,
+                r##"<line x1="{left}" y1="{y:.1}" x2="{right}" y2="{y:.1}" stroke="#e5e5e5"/><text x="{}" y="{:.1}" text-anchor="end" fill="#444">{}</text>"##,
+                left - 3.0,
+                y + 3.5,
+                label(t, y_step)
+            );
+        }
+        let _ = writeln!(
+            svg,
+            r##"<text x="{}" y="{}" text-anchor="middle" fill="#444">{}</text>"##,
+            (left + right) / 2.0,
+            bottom + 25.0,
+            escape(x_label)
+        );
+    }
+
+    /// One series' marks: a line (a dot if it has one point), points with
+    /// error bars, or a band.
+    fn mark(&self, svg: &mut String, s: &Series) {
+        let (sx, sy) = (|x| self.sx(x), |y| self.sy(y));
         match &s.mark {
             Mark::Line(points) => {
                 let pts: Vec<String> = points
@@ -222,11 +275,12 @@ pub fn panel(svg: &mut String, frame: &Frame, title: &str, x_label: &str, series
                 );
             }
         }
-        if s.name.is_empty() {
-            continue;
-        }
-        let ly = top + 11.0 + 12.0 * legend as f64;
-        legend += 1;
+    }
+
+    /// The `n`-th entry of the legend: the series' colour and name.
+    fn legend_entry(&self, svg: &mut String, s: &Series, n: usize) {
+        let (left, top) = (self.left, self.top);
+        let ly = top + 11.0 + 12.0 * n as f64;
         let _ = writeln!(
             svg,
             r#"<line x1="{}" y1="{ly}" x2="{}" y2="{ly}" stroke="{}" stroke-width="2"/><text x="{}" y="{}">{}</text>"#,

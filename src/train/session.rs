@@ -18,6 +18,7 @@ use crate::sim::robot::RobotFiles;
 pub const DEFAULT_GENERATIONS: u64 = 938;
 
 /// Where a session starts.
+#[allow(clippy::large_enum_variant)] // made once a session
 pub enum Start {
     /// A new run of `config` in `dir` (default: [`super::default_run_dir`])
     /// with `robot` (default: the built-in Ant).
