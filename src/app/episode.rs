@@ -55,7 +55,12 @@ pub fn record_episode(
     let summary = crate::env::scenes::EpisodeSummary {
         last: record.path.last().copied().unwrap_or_default(),
         targets: &record.targets,
-        objects: &record.objects,
+        eaten: [true, false].map(|apple| {
+            let o = &record.objects;
+            o.iter()
+                .filter(|o| o.apple == apple && o.eaten_at.is_some())
+                .count()
+        }),
     };
     let end = (entry.describe)(&summary);
     record.title = format!("{}, seed {seed}: {steps}, {end}", entry.title);

@@ -40,7 +40,7 @@ use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 use super::TimeLimit;
 use super::body::AntBody;
 use super::goal::{REACH_RADIUS, bearing_inputs, progress, walk_reward};
-use super::scenes::{SceneEntry, plural};
+use super::scene_entry::{SceneEntry, plural};
 use super::{Env, Info, Step, distance_2d};
 use crate::sim::physics::{LinkPose, PhysicsConfig};
 use crate::sim::robot::RobotModel;

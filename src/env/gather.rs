@@ -44,7 +44,7 @@ use rapier3d::prelude::{Pose, Vector};
 
 use super::TimeLimit;
 use super::body::AntBody;
-use super::scenes::{SceneEntry, plural};
+use super::scene_entry::{SceneEntry, plural};
 use super::{Env, Info, Step, distance_2d};
 use crate::sim::physics::{LinkPose, PhysicsConfig};
 use crate::sim::robot::RobotModel;
@@ -99,13 +99,7 @@ pub const SCENE: SceneEntry = SceneEntry {
     },
     target_radius: |_| None,
     describe: |s| {
-        let eaten = |apple: bool| {
-            s.objects
-                .iter()
-                .filter(|o| o.apple == apple && o.eaten_at.is_some())
-                .count()
-        };
-        let (apples, bombs) = (plural(eaten(true), "apple"), plural(eaten(false), "bomb"));
+        let (apples, bombs) = (plural(s.eaten[0], "apple"), plural(s.eaten[1], "bomb"));
         format!("{apples}, {bombs}")
     },
 };

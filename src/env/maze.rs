@@ -35,7 +35,7 @@ use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 
 use super::TimeLimit;
 use super::body::AntBody;
-use super::scenes::SceneEntry;
+use super::scene_entry::SceneEntry;
 use super::{Env, Info, Mode, Step, distance_2d};
 use crate::sim::physics::{LinkPose, PhysicsConfig};
 use crate::sim::robot::RobotModel;

@@ -22,6 +22,7 @@ pub mod flagrun;
 pub mod gather;
 pub mod goal;
 pub mod maze;
+pub mod scene_entry;
 pub mod scenes;
 pub mod walk;
 

@@ -27,7 +27,7 @@ use rand::{SeedableRng, rngs::Xoshiro256PlusPlus};
 
 use super::TimeLimit;
 use super::body::AntBody;
-use super::scenes::SceneEntry;
+use super::scene_entry::SceneEntry;
 use super::{Env, Info, Step};
 use crate::sim::physics::{LinkPose, PhysicsConfig};
 use crate::sim::robot::RobotModel;

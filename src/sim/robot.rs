@@ -340,6 +340,61 @@ fn build(
     params: &ParamsFile,
     params_name: &str,
 ) -> Result<RobotModel, RobotError> {
+    let (link_index, children, has_parent) = joint_tree(robot, urdf_name)?;
+    let root = root_link(&link_index, &has_parent, params, urdf_name, params_name)?;
+    let mut builder = Builder {
+        robot,
+        params,
+        urdf_name,
+        link_index,
+        children,
+        visited: vec![false; robot.links.len()],
+        links: Vec::new(),
+        hinges: Vec::new(),
+    };
+    builder.links.push(Link {
+        name: robot.links[root].name.clone(),
+        shapes: Vec::new(),
+        inertial: Inertial::ZERO,
+    });
+    builder.visit(root, 0, Isometry3::identity())?;
+    if let Some(orphan) = builder.visited.iter().position(|v| !v) {
+        return Err(invalid(
+            urdf_name,
+            format!("link '{}'", robot.links[orphan].name),
+            format!("not connected to the root link '{}'", params.root_link),
+        ));
+    }
+    for (i, link) in builder.links.iter().enumerate() {
+        if i > 0 && link.inertial.mass <= 0.0 {
+            return Err(invalid(
+                urdf_name,
+                format!("link '{}' inertial/mass", link.name),
+                "a moving link needs mass > 0",
+            ));
+        }
+    }
+    let actuators = actuators(params, &builder.hinges, urdf_name, params_name)?;
+    check_params(params, &builder.hinges, urdf_name, params_name)?;
+    Ok(RobotModel {
+        name: robot.name.clone(),
+        links: builder.links,
+        hinges: builder.hinges,
+        actuators,
+        root_armature: params.root_joint.armature,
+        root_damping: params.root_joint.damping,
+        contact: params.contact.clone(),
+        start_position: Vector3::from(params.start_position),
+    })
+}
+
+/// The URDF's links by name, each link's child joints and whether it has a
+/// parent: a tree (no duplicate names, no unknown links, one parent each).
+#[allow(clippy::type_complexity)]
+fn joint_tree<'a>(
+    robot: &'a urdf_rs::Robot,
+    urdf_name: &str,
+) -> Result<(HashMap<&'a str, usize>, Vec<Vec<usize>>, Vec<bool>), RobotError> {
     let link_index: HashMap<&str, usize> = robot
         .links
         .iter()
@@ -374,6 +429,18 @@ fn build(
         has_parent[child] = true;
         children[parent].push(j);
     }
+    Ok((link_index, children, has_parent))
+}
+
+/// The index of the parameters file's `root_link`, which no joint may have
+/// as its child.
+fn root_link(
+    link_index: &HashMap<&str, usize>,
+    has_parent: &[bool],
+    params: &ParamsFile,
+    urdf_name: &str,
+    params_name: &str,
+) -> Result<usize, RobotError> {
     let root = link_index
         .get(params.root_link.as_str())
         .copied()
@@ -392,44 +459,21 @@ fn build(
         ));
     }
 
-    let mut builder = Builder {
-        robot,
-        params,
-        urdf_name,
-        link_index,
-        children,
-        visited: vec![false; robot.links.len()],
-        links: Vec::new(),
-        hinges: Vec::new(),
-    };
-    builder.links.push(Link {
-        name: robot.links[root].name.clone(),
-        shapes: Vec::new(),
-        inertial: Inertial::ZERO,
-    });
-    builder.visit(root, 0, Isometry3::identity())?;
-    if let Some(orphan) = builder.visited.iter().position(|v| !v) {
-        return Err(invalid(
-            urdf_name,
-            format!("link '{}'", robot.links[orphan].name),
-            format!("not connected to the root link '{}'", params.root_link),
-        ));
-    }
-    for (i, link) in builder.links.iter().enumerate() {
-        if i > 0 && link.inertial.mass <= 0.0 {
-            return Err(invalid(
-                urdf_name,
-                format!("link '{}' inertial/mass", link.name),
-                "a moving link needs mass > 0",
-            ));
-        }
-    }
+    Ok(root)
+}
 
+/// The parameters file's actuators on the built hinges: one per joint at
+/// most, each with a finite gear and a control range low < high.
+fn actuators(
+    params: &ParamsFile,
+    hinges: &[Hinge],
+    urdf_name: &str,
+    params_name: &str,
+) -> Result<Vec<Actuator>, RobotError> {
     let mut actuators = Vec::with_capacity(params.actuators.len());
     for (i, a) in params.actuators.iter().enumerate() {
         let field = format!("actuators[{i}].joint");
-        let hinge = builder
-            .hinges
+        let hinge = hinges
             .iter()
             .position(|h| h.name == a.joint)
             .ok_or_else(|| {
@@ -465,6 +509,17 @@ fn build(
             ctrl_range,
         });
     }
+    Ok(actuators)
+}
+
+/// The rest of the parameters file: contact, start position, joint
+/// damping and armature (each joint named must be a revolute joint).
+fn check_params(
+    params: &ParamsFile,
+    hinges: &[Hinge],
+    urdf_name: &str,
+    params_name: &str,
+) -> Result<(), RobotError> {
     let c = &params.contact;
     check_finite(params_name, "contact", &[c.friction, c.margin])?;
     if c.friction < 0.0 || c.margin < 0.0 {
@@ -497,7 +552,7 @@ fn build(
     if let Some(name) = params
         .joints
         .keys()
-        .find(|k| builder.hinges.iter().all(|h| &h.name != *k))
+        .find(|k| hinges.iter().all(|h| &h.name != *k))
     {
         return Err(invalid(
             params_name,
@@ -506,16 +561,7 @@ fn build(
         ));
     }
 
-    Ok(RobotModel {
-        name: robot.name.clone(),
-        links: builder.links,
-        hinges: builder.hinges,
-        actuators,
-        root_armature: params.root_joint.armature,
-        root_damping: params.root_joint.damping,
-        contact: params.contact.clone(),
-        start_position: Vector3::from(params.start_position),
-    })
+    Ok(())
 }
 
 impl Builder<'_> {
