@@ -213,6 +213,12 @@ fn the_report_gives_what_eval_gives_and_caches_it() {
         assert!(fields.remove("checkpoint_hash").is_some());
         assert_eq!(eval, cached);
     }
+    // Every row has its header's cells, where settings of other scenes
+    // (Maze has no score_best) share a table.
+    for table in report.split("\n\n").filter(|t| t.starts_with("| setting")) {
+        let cells: Vec<usize> = table.lines().map(|l| l.matches('|').count()).collect();
+        assert!(cells.iter().all(|&c| c == cells[0]), "{table}");
+    }
     // Both marks of both settings, and the curves.
     assert!(report.contains("| maze | 1 |") && report.contains("| gather | 2 |"));
     assert!(out.join("eval_score.svg").exists() && out.join("eval_score_best.svg").exists());

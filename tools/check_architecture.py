@@ -23,7 +23,7 @@ def modules():
             if f.endswith(".rs"):
                 path = os.path.join(d, f)
                 parts = os.path.relpath(path, ROOT)[:-3].split(os.sep)
-                if parts[-1] in ("mod", "lib", "main"):
+                if parts[-1] == "mod":
                     parts = parts[:-1]
                 mods["::".join(parts)] = path
     return mods

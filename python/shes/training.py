@@ -34,7 +34,7 @@ def train(
     """Trains as ``shes train`` does, with the GIL released, and returns the run folder.
 
     ``config``: a TOML file's path (as ``--config``) or a dict of config keys
-    (each as ``--set key=value``: ``scene``, ``method``, ``policies``, ...);
+    (``scene``, ``method``, ``policies``, ...; each set as ``--set`` sets it);
     ``out``: the run folder; ``resume``: a run folder to continue (then
     only ``generations``, ``threads`` and ``quiet`` may be given). Ctrl-C
     stops after the last completed generation is checkpointed and raises
@@ -50,7 +50,7 @@ def train(
         config_file = os.fspath(config)
     elif isinstance(config, dict):
         # The keys as a TOML table: the config itself, not command-line text.
-        table = "\n".join(f"{key} = {_toml(value)}" for key, value in config.items())
+        table = "\n".join(f"{json.dumps(key)} = {_toml(value)}" for key, value in config.items())
     elif config is not None:
         raise TypeError("config is a path or a dict")
     run = _core.train(

@@ -169,6 +169,16 @@ impl Writer {
             .lines()
             .filter_map(|l| serde_json::from_str(l).ok())
             .collect();
+        // A file that already holds every line (a sweep's next step) is
+        // appended to, not replaced under a TensorBoard reading it.
+        let steps: Vec<u64> = lines.iter().filter_map(|l| Some(scalars(l)?.0)).collect();
+        if let Ok(events) = read(&path) {
+            let mut held: Vec<u64> = events.iter().map(|e| e.0).collect();
+            held.dedup();
+            if held == steps {
+                return Writer::append_to(path);
+            }
+        }
         let total: f64 = lines.iter().filter_map(|l| l["wall_s"].as_f64()).sum();
         let mut t = unix_time() - total;
         let mut bytes = Vec::new();
@@ -182,6 +192,10 @@ impl Writer {
         std::fs::create_dir_all(run.join(DIR))
             .with_context(|| format!("cannot create {}", run.join(DIR).display()))?;
         crate::fsutil::write_atomically(&path, &bytes)?;
+        Writer::append_to(path)
+    }
+
+    fn append_to(path: PathBuf) -> Result<Writer> {
         let file = std::fs::OpenOptions::new()
             .append(true)
             .open(&path)
@@ -212,13 +226,17 @@ pub fn read(path: &Path) -> Result<Vec<(u64, String, f32)>> {
     let mut out = Vec::new();
     let mut at = 0;
     while at < bytes.len() {
-        let take = |from: usize, n: usize| bytes.get(from..from + n).ok_or_else(bad);
+        let take = |from: usize, n: usize| {
+            let end = from.checked_add(n).ok_or_else(bad)?;
+            bytes.get(from..end).ok_or_else(bad)
+        };
         let len_bytes = take(at, 8)?;
         let len = u64::from_le_bytes(len_bytes.try_into().unwrap()) as usize;
         let crc = u32::from_le_bytes(take(at + 8, 4)?.try_into().unwrap());
         anyhow::ensure!(crc == masked_crc(len_bytes), bad());
         let data = take(at + 12, len)?;
-        let crc = u32::from_le_bytes(take(at + 12 + len, 4)?.try_into().unwrap());
+        let end = (at + 12).checked_add(len).ok_or_else(bad)?;
+        let crc = u32::from_le_bytes(take(end, 4)?.try_into().unwrap());
         anyhow::ensure!(crc == masked_crc(data), bad());
         decode_event(data, &mut out).ok_or_else(bad)?;
         at += 16 + len;

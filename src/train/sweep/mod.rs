@@ -308,9 +308,10 @@ pub fn run(
         run.last_generation = Some(sweep.generations);
     }
     let mut progress = SweepProgress::new(sweep, &runs, options.quiet);
+    // A time too far off to represent is no deadline.
     let deadline = options
         .minutes
-        .map(|m| started + Duration::from_secs_f64((m * 60.0).max(0.0)));
+        .and_then(|m| started.checked_add(Duration::try_from_secs_f64((m * 60.0).max(0.0)).ok()?));
     let mut noise: HashMap<(usize, u64), NoiseTable> = HashMap::new();
     let evaluator = Threads::default();
     loop {

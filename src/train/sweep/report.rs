@@ -33,6 +33,7 @@ fn evaluation(sweep: &Sweep, checkpoint: &Path, cache: &Path) -> Result<serde_js
         && v["eval_episodes"] == sweep.eval_episodes
         && v["eval_seed"] == sweep.eval_seed
         && v["checkpoint_hash"] == hash.as_str()
+        && v["bits_fingerprint"] == crate::train::bits::current()?.to_string().as_str()
     {
         return Ok(v);
     }
@@ -212,8 +213,8 @@ fn report_text(sweep: &Sweep, out: &Path, results: &[MarkResult]) -> String {
                 s.seed.to_string(),
                 format!("{:.1}", s.env_steps as f64 / 1e6),
             ];
-            if let Some(b) = s.score_best {
-                row.push(format!("{b:.2}"));
+            if has_best {
+                row.push(s.score_best.map_or("—".into(), |b| format!("{b:.2}")));
             }
             row.push(format!("{:.2}", s.score));
             row.push(s.falls.to_string());
