@@ -153,20 +153,26 @@ fn report_text(sweep: &Sweep, out: &Path, results: &[MarkResult]) -> String {
         sweep.eval_episodes,
         sweep.eval_seed
     );
-    let mut head = vec!["setting", "generation", "M env steps", "seeds"];
-    if has_best {
-        head.push("score_best");
-    }
-    head.push(if has_best { "final score" } else { "score" });
-    head.push("falls");
-    if has_mujoco {
-        head.push(if has_best {
-            "MuJoCo score_best"
-        } else {
-            "MuJoCo score"
-        });
-    }
-    table_head(&mut t, &head);
+    let scores = |first: [&'static str; 4]| {
+        let mut head = first.to_vec();
+        if has_best {
+            head.push("score_best");
+        }
+        head.push(if has_best { "final score" } else { "score" });
+        head.push("falls");
+        if has_mujoco {
+            head.push(if has_best {
+                "MuJoCo score_best"
+            } else {
+                "MuJoCo score"
+            });
+        }
+        head
+    };
+    table_head(
+        &mut t,
+        &scores(["setting", "generation", "M env steps", "seeds"]),
+    );
     for r in results {
         let mut row = vec![
             r.setting.clone(),
@@ -191,20 +197,10 @@ fn report_text(sweep: &Sweep, out: &Path, results: &[MarkResult]) -> String {
         table_row(&mut t, &row);
     }
     t.push_str("\n## Each seed\n\n");
-    let mut head = vec!["setting", "generation", "seed", "M env steps"];
-    if has_best {
-        head.push("score_best");
-    }
-    head.push(if has_best { "final score" } else { "score" });
-    head.push("falls");
-    if has_mujoco {
-        head.push(if has_best {
-            "MuJoCo score_best"
-        } else {
-            "MuJoCo score"
-        });
-    }
-    table_head(&mut t, &head);
+    table_head(
+        &mut t,
+        &scores(["setting", "generation", "seed", "M env steps"]),
+    );
     for r in results {
         for s in &r.seeds {
             let mut row = vec![
