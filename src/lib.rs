@@ -18,13 +18,15 @@
 //! - [`cluster`]: training over MPI ranks (the `mpi` feature);
 //! - [`app`]: the `shes` command and what only it uses: throughput
 //!   benchmarks, episode pictures, open-loop traces;
-//! - [`rng`], [`fsutil`], [`hash`]: seeded random streams, atomic file
-//!   writes and the one hash of exact bits, which every layer may use.
+//! - [`rng`], [`fsutil`], [`hash`], [`field_error`]: seeded random
+//!   streams, atomic file writes, the one hash of exact bits and the one
+//!   out-of-range error, which every layer may use.
 
 pub mod app;
 pub mod cluster;
 pub mod env;
 pub mod es;
+pub mod field_error;
 pub mod fsutil;
 pub mod hash;
 pub mod hrl;

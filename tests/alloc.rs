@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use shes::env::{Mode, Scenario};
 use shes::sim::robot::RobotModel;
-use shes::train::{Method, TrainConfig, learner};
+use shes::train::{MethodKind, TrainConfig, learner};
 
 struct Counting;
 
@@ -34,7 +34,12 @@ static GLOBAL: Counting = Counting;
 /// Allocations per step of the paper's networks (`method`) acting and of the
 /// env stepping, on `scene`, over `steps` steps after a warm-up of
 /// `warmup` (buffers grown to their sizes).
-fn allocations_per_step(scene: &str, method: Method, warmup: usize, steps: usize) -> (f64, f64) {
+fn allocations_per_step(
+    scene: &str,
+    method: MethodKind,
+    warmup: usize,
+    steps: usize,
+) -> (f64, f64) {
     let scenario = Scenario::new(
         shes::env::scenes::load(scene).unwrap(),
         RobotModel::ant().unwrap(),
@@ -101,9 +106,9 @@ fn a_rollout_step_allocates_only_rapiers_scratch() {
     // keeps each touching capsule's points: its absence shows here.
     assert!(rapier <= 35.0, "{rapier} allocations per env step");
     for (scene, method) in [
-        ("gather", Method::Shes),
-        ("maze", Method::Shes),
-        ("flagrun", Method::Es),
+        ("gather", MethodKind::Shes),
+        ("maze", MethodKind::Shes),
+        ("flagrun", MethodKind::Es),
     ] {
         let (acting, stepping) = allocations_per_step(scene, method, 100, 300);
         println!("{scene}: allocations per env step: acting {acting:.2}, stepping {stepping:.2}");

@@ -162,8 +162,7 @@ fn write_number(out: &mut String, v: f64) {
 
 /// Reads a trace CSV (ours or MuJoCo's) into rows of numbers, header skipped.
 pub fn read_csv(path: &Path) -> Result<Vec<Vec<f64>>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = crate::fsutil::read_text(path)?;
     let mut rows = Vec::new();
     for (i, line) in text.lines().enumerate().skip(1) {
         if line.trim().is_empty() {

@@ -19,10 +19,11 @@ use serde::Serialize;
 
 use super::noise::{NoiseTable, derive_seed};
 use super::shaping::centred_ranks;
-use super::strategy::{ConfigError, EsConfig, EsState, Strategy};
+use super::strategy::{EsConfig, EsState, Strategy};
 use super::tally::Tally;
 use super::task::{Episode, EpisodeContext, EpisodeFailure, Task};
 use super::work::{Outcome, Perturbation, WorkItem, episode_seed};
+use crate::field_error::FieldError;
 use crate::policy::{ObsNorm, ObsStats};
 
 /// An ES method, as evaluators see it.
@@ -211,7 +212,7 @@ pub struct FlatEs<T> {
 }
 
 impl<T: Task> FlatEs<T> {
-    pub fn new(config: EsConfig, task: T) -> Result<FlatEs<T>, ConfigError> {
+    pub fn new(config: EsConfig, task: T) -> Result<FlatEs<T>, FieldError> {
         Ok(FlatEs {
             strategy: Strategy::new(config)?,
             task,

@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use super::adam::{AdamConfig, AdamState};
 use super::noise::{self, NoiseTable, derive_seed};
+use crate::field_error::FieldError;
 use crate::policy::ObsStats;
 
 /// S-ES hyper-parameters; defaults are the paper's (appendix A.2.2).
@@ -65,19 +66,11 @@ impl Default for EsConfig {
     }
 }
 
-/// A config field with a value out of range.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{field}: {message}")]
-pub struct ConfigError {
-    pub field: &'static str,
-    pub message: String,
-}
-
 impl EsConfig {
     /// Checks every field; the error names it.
-    pub fn validate(&self) -> Result<(), ConfigError> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         let bad = |field, message: &str| {
-            Err(ConfigError {
+            Err(FieldError {
                 field,
                 message: message.into(),
             })
@@ -165,7 +158,7 @@ pub struct Strategy {
 const GRAD_CHUNK: usize = 4096;
 
 impl Strategy {
-    pub fn new(config: EsConfig) -> Result<Strategy, ConfigError> {
+    pub fn new(config: EsConfig) -> Result<Strategy, FieldError> {
         config.validate()?;
         Ok(Strategy { config })
     }

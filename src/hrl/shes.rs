@@ -22,9 +22,9 @@ use crate::es::method::{
     Generation, Method, Metrics, Played, Worker, finish_generation, ranks_of, run_rollout,
 };
 use crate::es::noise::{NoiseTable, derive_seed};
-use crate::es::strategy::ConfigError;
 use crate::es::work::{Outcome, Perturbation, WorkItem};
 use crate::es::{EsConfig, EsState, Strategy};
+use crate::field_error::FieldError;
 use crate::policy::ObsStats;
 
 /// The co-evolution: the hierarchy's shape, the ES settings of each
@@ -38,9 +38,9 @@ pub struct Shes<F> {
 }
 
 impl<F: Fn() -> Box<dyn Env> + Sync> Shes<F> {
-    pub fn new(hierarchy: Hierarchy, config: EsConfig, make_env: F) -> Result<Self, ConfigError> {
+    pub fn new(hierarchy: Hierarchy, config: EsConfig, make_env: F) -> Result<Self, FieldError> {
         if !config.population.is_multiple_of(4) {
-            return Err(ConfigError {
+            return Err(FieldError {
                 field: "policies",
                 message: "SHES runs groups of four rollouts: must be a multiple of 4".into(),
             });
@@ -56,7 +56,7 @@ impl<F: Fn() -> Box<dyn Env> + Sync> Shes<F> {
     /// The same co-evolution with its own learning rate per network; a rate
     /// of 0 freezes that network's parameters and statistics (the primitive
     /// only: a frozen controller would make the hierarchy a fixed policy).
-    pub fn with_learning_rates(self, controller: f32, primitive: f32) -> Result<Self, ConfigError> {
+    pub fn with_learning_rates(self, controller: f32, primitive: f32) -> Result<Self, FieldError> {
         let with_lr = |lr: f32| {
             Strategy::new(EsConfig {
                 lr,
@@ -64,7 +64,7 @@ impl<F: Fn() -> Box<dyn Env> + Sync> Shes<F> {
             })
         };
         let rename = |field: &'static str| {
-            move |e: ConfigError| ConfigError {
+            move |e: FieldError| FieldError {
                 field,
                 message: e.message,
             }

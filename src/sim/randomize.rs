@@ -8,7 +8,8 @@
 use rand::{RngExt, rngs::Xoshiro256PlusPlus};
 use serde::{Deserialize, Serialize};
 
-use crate::sim::physics::{ConfigError, PhysicsConfig};
+use crate::field_error::FieldError;
+use crate::sim::physics::PhysicsConfig;
 use crate::sim::robot::RobotModel;
 
 /// The most solver iterations an episode may draw.
@@ -45,14 +46,14 @@ impl Randomization {
     }
 
     /// Checks each range; the error names the field.
-    pub fn validate(&self) -> Result<(), ConfigError> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         let check = |field: &'static str, v: f64, max: f64, closed: bool| {
             let inside = v.is_finite() && v >= 0.0 && (v < max || (closed && v == max));
             if inside {
                 Ok(())
             } else {
                 let bracket = if closed { "]" } else { ")" };
-                Err(ConfigError {
+                Err(FieldError {
                     field,
                     message: format!("must be in [0, {max}{bracket}, got {v}"),
                 })
@@ -65,7 +66,7 @@ impl Randomization {
             if n <= max {
                 Ok(())
             } else {
-                Err(ConfigError {
+                Err(FieldError {
                     field,
                     message: format!("must be at most {max} (0: off), got {n}"),
                 })

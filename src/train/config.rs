@@ -13,14 +13,34 @@ use crate::hrl::{ControllerKind, GoalEncoding, PrimitiveObs};
 use crate::policy::Init;
 use crate::sim::randomize::Randomization;
 
-/// What is trained.
+/// What is trained: the config's `method`. (The ES seam that a method
+/// implements is the trait [`crate::es::Method`].)
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
-pub enum Method {
+pub enum MethodKind {
     /// The hierarchy: controller and primitive co-evolved.
     Shes,
     /// One flat policy by S-ES (the baseline).
     Es,
+}
+
+impl MethodKind {
+    /// The config's spelling (`method = "shes"`), also in run folder names
+    /// and exported policies.
+    pub fn name(self) -> &'static str {
+        match self {
+            MethodKind::Shes => "shes",
+            MethodKind::Es => "es",
+        }
+    }
+
+    /// The paper's name, for people.
+    pub fn title(self) -> &'static str {
+        match self {
+            MethodKind::Shes => "SHES",
+            MethodKind::Es => "S-ES",
+        }
+    }
 }
 
 /// Every setting of a run. Defaults: the paper's (appendix A.2.2).
@@ -30,7 +50,7 @@ pub struct TrainConfig {
     /// A built-in scene (`maze`, `gather`, `flagrun`, `ant`) or a scene file
     /// (copied into the run folder).
     pub scene: String,
-    pub method: Method,
+    pub method: MethodKind,
     pub controller: ControllerKind,
     pub goal_encoding: GoalEncoding,
     /// Directions of the one-hot controller; 0: the scene's sensor bins
@@ -117,7 +137,7 @@ impl Default for TrainConfig {
         let es = EsConfig::default();
         TrainConfig {
             scene: "gather".into(),
-            method: Method::Shes,
+            method: MethodKind::Shes,
             controller: ControllerKind::Direct,
             goal_encoding: GoalEncoding::Angle,
             onehot_directions: 0,
@@ -322,7 +342,9 @@ impl TrainConfig {
             })
         };
         // Before the ES checks, so that an odd count hears the whole rule.
-        if self.method == Method::Shes && (self.policies < 4 || !self.policies.is_multiple_of(4)) {
+        if self.method == MethodKind::Shes
+            && (self.policies < 4 || !self.policies.is_multiple_of(4))
+        {
             return bad(
                 "policies",
                 "SHES runs groups of four rollouts: must be a positive multiple of 4",
@@ -368,7 +390,7 @@ impl TrainConfig {
                 "must be a finite number >= 0 (0 freezes the primitive)",
             );
         }
-        if self.method == Method::Es {
+        if self.method == MethodKind::Es {
             for (key, given) in [
                 ("controller_lr", self.controller_lr.is_some()),
                 ("primitive_lr", self.primitive_lr.is_some()),
@@ -440,7 +462,7 @@ mod tests {
         c.set("method=es").unwrap();
         assert_eq!(
             (c.lr, c.hidden.clone(), c.scene.as_str(), c.method),
-            (0.05, vec![64, 32], "maze", Method::Es)
+            (0.05, vec![64, 32], "maze", MethodKind::Es)
         );
         // The earlier defaults stay a key away.
         assert_eq!(
@@ -465,7 +487,7 @@ mod tests {
         let e = c.set("lr").unwrap_err().to_string();
         assert!(e.contains("key=value"), "{e}");
         c.set("policies=30").unwrap();
-        c.method = Method::Shes;
+        c.method = MethodKind::Shes;
         let e = c.validate().unwrap_err().to_string();
         assert!(e.contains("policies"), "{e}");
     }

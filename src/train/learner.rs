@@ -7,14 +7,14 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::config::{Method as MethodName, TrainConfig};
+use super::config::{MethodKind, TrainConfig};
 use super::export;
 use super::flat::{self, FlatTask};
 use crate::env::episode::{Agent, EpisodeEnd};
 use crate::env::{Env, Mode, Scenario};
 use crate::es::method::{Metrics, evaluation_seed};
-use crate::es::strategy::ConfigError;
 use crate::es::{EsState, FlatEs, Method, Tally};
+use crate::field_error::FieldError;
 use crate::hrl::shes::Shes;
 use crate::hrl::{
     GoalSet, Hierarchy, HierarchyAgent, HierarchyEpisode, Policies, PrimitiveObs, Scratch,
@@ -180,7 +180,7 @@ impl Learner for Shes<EnvFactory> {
         ];
         let sizes = (h.controller.inputs(), h.primitive.outputs());
         export::document(
-            "shes",
+            MethodKind::Shes.name(),
             scene,
             state,
             sizes,
@@ -221,12 +221,12 @@ impl Learner for FlatEs<FlatTask> {
         let policy = &self.task.policy;
         let networks = vec![export::network("policy", policy, &state[0], "observation")];
         let sizes = (policy.inputs(), policy.outputs());
-        export::document("es", scene, state, sizes, networks, None)
+        export::document(MethodKind::Es.name(), scene, state, sizes, networks, None)
     }
 }
 
 /// The learner a config describes, on `scenario`'s envs.
-pub fn build(config: &TrainConfig, scenario: &Scenario) -> Result<Box<dyn Learner>, ConfigError> {
+pub fn build(config: &TrainConfig, scenario: &Scenario) -> Result<Box<dyn Learner>, FieldError> {
     let probe = scenario.env(Mode::Training);
     let (obs, actions) = (probe.obs_size(), probe.action_size());
     let scale = scenario
@@ -236,7 +236,7 @@ pub fn build(config: &TrainConfig, scenario: &Scenario) -> Result<Box<dyn Learne
         .map(|a| a.ctrl_range[1].abs().max(a.ctrl_range[0].abs()))
         .fold(0.0, f64::max) as f32;
     let learner: Box<dyn Learner> = match config.method {
-        MethodName::Shes => {
+        MethodKind::Shes => {
             let directions = match config.onehot_directions {
                 0 => (crate::env::scenes::of(&scenario.scene).directions)(&scenario.scene),
                 n => n,
@@ -265,7 +265,7 @@ pub fn build(config: &TrainConfig, scenario: &Scenario) -> Result<Box<dyn Learne
                     .with_learning_rates(config.controller_lr(), config.primitive_lr())?,
             )
         }
-        MethodName::Es => Box::new(FlatEs::new(
+        MethodKind::Es => Box::new(FlatEs::new(
             config.es(),
             FlatTask {
                 policy: Mlp::new(obs, &config.hidden, actions, scale),
@@ -276,7 +276,7 @@ pub fn build(config: &TrainConfig, scenario: &Scenario) -> Result<Box<dyn Learne
     };
     let largest = learner.shapes().iter().map(|s| s.0).max().unwrap_or(0);
     if config.noise_table_size < largest {
-        return Err(ConfigError {
+        return Err(FieldError {
             field: "noise_table_size",
             message: format!(
                 "{} values cannot perturb a network of {largest} parameters",
@@ -299,7 +299,11 @@ pub fn state_from(learner: &dyn Learner, states: Vec<EsState>) -> Result<Vec<EsS
             "it holds {} networks, the config builds {} (a {} run)",
             have.len(),
             want.len(),
-            if want.len() == 2 { "SHES" } else { "flat ES" }
+            if want.len() == 2 {
+                MethodKind::Shes.title()
+            } else {
+                MethodKind::Es.title()
+            }
         ));
     }
     if have != want {

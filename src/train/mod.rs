@@ -45,7 +45,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 
-pub use config::{Method, TrainConfig};
+pub use config::{MethodKind, TrainConfig};
 pub use learner::{EvalReport, GenerationMetrics, Learner};
 pub use trained::Trained;
 
@@ -261,8 +261,7 @@ impl Run {
             .with_context(|| format!("{} is not a run folder (no config.toml)", dir.display()))?;
         let config = TrainConfig::from_file(&text, &config_path.display().to_string())?;
         let scene_path = dir.join("scene.toml");
-        let scene_text = std::fs::read_to_string(&scene_path)
-            .with_context(|| format!("cannot read {}", scene_path.display()))?;
+        let scene_text = crate::fsutil::read_text(&scene_path)?;
         let robot = run_robot(dir, robot)?;
         let mut run = Run::assemble(dir, config, scene_text, robot, cancel, true)?;
         let latest = dir.join("checkpoints/latest.ckpt");
@@ -736,10 +735,7 @@ pub fn default_run_dir(config: &TrainConfig) -> PathBuf {
     let scene = Path::new(&config.scene)
         .file_stem()
         .map_or("scene".into(), |s| s.to_string_lossy().into_owned());
-    let method = match config.method {
-        Method::Shes => "shes",
-        Method::Es => "es",
-    };
+    let method = config.method.name();
     let [y, mo, d, h, mi, s] = utc_fields();
     PathBuf::from("runs").join(format!(
         "{scene}-{method}-{y:04}{mo:02}{d:02}-{h:02}{mi:02}{s:02}"

@@ -19,8 +19,7 @@ pub struct Metrics {
 impl Metrics {
     pub fn read(run: &Path) -> Result<Metrics> {
         let path = run.join("metrics.jsonl");
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("cannot read {}", path.display()))?;
+        let text = crate::fsutil::read_text(&path)?;
         let mut lines = Vec::new();
         for (i, line) in text.lines().enumerate() {
             let v: serde_json::Value = serde_json::from_str(line)

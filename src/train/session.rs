@@ -9,7 +9,7 @@ use std::sync::atomic::AtomicBool;
 
 use anyhow::Result;
 
-use super::{Method, NewBits, Outcome, Run, TrainConfig};
+use super::{NewBits, Outcome, Run, TrainConfig};
 use crate::es::NoiseTable;
 use crate::sim::robot::RobotFiles;
 
@@ -111,10 +111,7 @@ pub fn announce(run: &Run, threads: usize, ranks: Option<usize>, quiet: bool) {
     eprintln!(
         "run {}: {} on {}, {} policies x {} episodes x {} steps, on {workers}; building the noise table ({} values, {:.1} GB)",
         run.dir.display(),
-        match c.method {
-            Method::Shes => "SHES",
-            Method::Es => "S-ES",
-        },
+        c.method.title(),
         c.scene,
         c.policies,
         c.episodes,

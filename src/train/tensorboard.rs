@@ -221,7 +221,7 @@ impl Writer {
 /// what [`Writer`] wrote, read back (for tests and tools). Records whose
 /// CRCs do not match are an error.
 pub fn read(path: &Path) -> Result<Vec<(u64, String, f32)>> {
-    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let bytes = crate::fsutil::read_bytes(path)?;
     let bad = || anyhow::anyhow!("{}: not a well-formed event file", path.display());
     let mut out = Vec::new();
     let mut at = 0;

@@ -50,8 +50,7 @@ pub struct EvalArgs {
 /// each episode's flags in order (offsets from the torso where the flag is
 /// placed, m); the episodes numbered 0, 1, ... without gaps.
 pub fn read_flags(path: &Path) -> Result<Vec<Vec<[f64; 2]>>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = crate::fsutil::read_text(path)?;
     let mut episodes: Vec<Vec<[f64; 2]>> = Vec::new();
     for (n, line) in text.lines().enumerate() {
         let line = line.trim();
@@ -88,8 +87,7 @@ pub fn read_flags(path: &Path) -> Result<Vec<Vec<[f64; 2]>>> {
 /// A physics file: [`PhysicsConfig`] keys, validated; errors name the file
 /// and the key.
 fn read_physics(path: &Path) -> Result<PhysicsConfig> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = crate::fsutil::read_text(path)?;
     let is_randomised =
         toml::from_str::<toml::Table>(&text).is_ok_and(|t| t.contains_key("randomize"));
     anyhow::ensure!(

@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 
 use super::RobotArgs;
 use crate::app::episode;
@@ -29,8 +29,7 @@ pub struct TraceArgs {
 }
 
 pub(super) fn read_controls(path: &Path, model: &RobotModel) -> Result<Vec<Vec<f64>>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = crate::fsutil::read_text(path)?;
     crate::app::trace::parse_controls(&text, &path.display().to_string(), model.actuators.len())
 }
 

@@ -4,12 +4,12 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 
 use super::{DEFAULT_GENERATIONS, Interrupted, RobotArgs, scene_help, stop_on_signals};
 use crate::hrl::ControllerKind;
 use crate::train::session::{Session, Start};
-use crate::train::{Method, NewBits, Outcome, TrainConfig};
+use crate::train::{MethodKind, NewBits, Outcome, TrainConfig};
 
 /// `shes train`'s flags.
 #[derive(clap::Args, Debug)]
@@ -18,7 +18,7 @@ pub struct TrainArgs {
     scene: Option<String>,
     /// shes or es (the flat baseline) [default: shes].
     #[arg(long, value_enum)]
-    method: Option<Method>,
+    method: Option<MethodKind>,
     /// direct (an (x, y) goal) or onehot (one output per direction) [default: direct].
     #[arg(long, value_enum)]
     controller: Option<ControllerKind>,
@@ -162,8 +162,7 @@ fn start(args: TrainArgs) -> Result<Start> {
     }
     let mut config = match &config_file {
         Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read {}", path.display()))?;
+            let text = crate::fsutil::read_text(path)?;
             TrainConfig::from_file(&text, &path.display().to_string())?
         }
         None => TrainConfig::default(),

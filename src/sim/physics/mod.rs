@@ -53,6 +53,7 @@ use serde::{Deserialize, Serialize};
 
 mod build;
 
+use crate::field_error::FieldError;
 use crate::sim::robot::RobotModel;
 
 /// Collision group of the robot's colliders: they meet only the scene.
@@ -115,9 +116,9 @@ impl Default for PhysicsConfig {
 
 impl PhysicsConfig {
     /// Checks every field; the error names the field.
-    pub fn validate(&self) -> Result<(), ConfigError> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         let bad = |field: &'static str, message: &str| {
-            Err(ConfigError {
+            Err(FieldError {
                 field,
                 message: message.to_string(),
             })
@@ -147,14 +148,6 @@ impl PhysicsConfig {
         }
         Ok(())
     }
-}
-
-/// A [`PhysicsConfig`] field with a value out of range.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("physics config: {field}: {message}")]
-pub struct ConfigError {
-    pub field: &'static str,
-    pub message: String,
 }
 
 /// An axis-aligned fixed box in the world (a wall block), in metres.

@@ -507,7 +507,7 @@ config = "../paper/ses-gather.toml"
         assert_eq!((s.eval_episodes, s.eval_seed), (50, 1000));
         assert_eq!(s.settings[0].config.policies, 8);
         assert_eq!(s.settings[0].config.hidden, vec![16]);
-        assert_eq!(s.settings[1].config.method, crate::train::Method::Es);
+        assert_eq!(s.settings[1].config.method, crate::train::MethodKind::Es);
         let planned = s.planned(Path::new("out"));
         let dirs: Vec<_> = planned.iter().map(|p| p.dir.clone()).collect();
         assert_eq!(dirs[1], Path::new("out/a/seed-2"));

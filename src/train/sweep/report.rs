@@ -25,8 +25,7 @@ pub fn mark_checkpoint(dir: &Path, generation: u64) -> PathBuf {
 /// The evaluation of `checkpoint` by the sweep's protocol, from the cache
 /// in `cache` when it was made by the same protocol of the same bytes.
 fn evaluation(sweep: &Sweep, checkpoint: &Path, cache: &Path) -> Result<serde_json::Value> {
-    let bytes = std::fs::read(checkpoint)
-        .with_context(|| format!("cannot read {}", checkpoint.display()))?;
+    let bytes = crate::fsutil::read_bytes(checkpoint)?;
     let hash = crate::hash::Fingerprint(crate::hash::fnv1a(&bytes)).to_string();
     if let Ok(text) = std::fs::read_to_string(cache)
         && let Ok(v) = serde_json::from_str::<serde_json::Value>(&text)
