@@ -49,7 +49,7 @@ fn allocations_per_step(
         method,
         ..TrainConfig::default()
     };
-    let learner = learner::build(&config, &scenario).unwrap();
+    let learner = learner::build(&config.resolve().unwrap(), &scenario).unwrap();
     let mut actor = learner.actor(&learner.initial_state());
     let mut env = scenario.env(Mode::Training);
     let mut obs = env.reset(1).to_vec();

@@ -157,7 +157,7 @@ fn configs() {
     .unwrap();
     let (errors, valid) = fuzz("config", &text, 1000, |t| {
         let config = TrainConfig::from_file(t, "fuzz.toml").map_err(|e| e.to_string())?;
-        config.validate().map_err(|e| e.to_string())
+        config.resolve().map(drop).map_err(|e| e.to_string())
     });
     assert!(errors > 50 && valid > 50);
 }

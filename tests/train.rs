@@ -611,7 +611,7 @@ fn the_paper_presets_are_valid_configs() {
         let config = shes::train::TrainConfig::from_file(&text, &path.display().to_string())
             .unwrap_or_else(|e| panic!("{e}"));
         config
-            .validate()
+            .resolve()
             .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         assert_eq!(
             (config.policies, config.episodes, config.episode_steps),

@@ -467,9 +467,10 @@ pub fn rollout(model: &RobotModel, runs: usize) -> Result<RolloutBench> {
         ..TrainConfig::default()
     };
     let scene = crate::env::scenes::load("gather")?;
-    let world = config.scenario(scene, model.clone());
+    let resolved = config.resolve()?;
+    let world = resolved.scenario(scene, model.clone());
     let cancel = AtomicBool::new(false);
-    let learner = crate::train::learner::build(&config, &world)?;
+    let learner = crate::train::learner::build(&resolved, &world)?;
     let noise = crate::es::NoiseTable::new(config.noise_table_size, config.noise_seed);
     let rate = |threads: usize| -> Result<f64> {
         let pool = rayon::ThreadPoolBuilder::new()

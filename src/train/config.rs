@@ -202,7 +202,61 @@ pub enum ConfigError {
     Invalid { key: String, message: String },
 }
 
-impl TrainConfig {
+/// A checked config in the typed parts each layer takes, made once by
+/// [`TrainConfig::resolve`] and handed down: no layer below reads the flat
+/// table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Resolved {
+    /// The ES settings both networks share (SHES: the controller's
+    /// learning rate is in [`ShesSettings`]).
+    pub es: EsConfig,
+    /// Domain randomisation of training episodes.
+    pub randomize: Randomization,
+    /// Env steps per episode (overrides the scene's).
+    pub episode_steps: u64,
+    /// Every network's hidden layers and first parameters.
+    pub hidden: Vec<usize>,
+    pub init: Init,
+    pub method: MethodSettings,
+    pub schedule: Schedule,
+    /// A checkpoint whose primitive a new run starts from.
+    pub init_primitive: Option<String>,
+}
+
+/// What is trained, with its own settings.
+#[derive(Clone, Debug, PartialEq)]
+pub enum MethodSettings {
+    Shes(ShesSettings),
+    /// Flat S-ES: [`Resolved::es`] says everything.
+    Es,
+}
+
+/// The hierarchy's settings (the config's SHES-only keys).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShesSettings {
+    pub controller: ControllerKind,
+    pub goal_encoding: GoalEncoding,
+    /// Directions of a one-hot controller; 0: the scene's.
+    pub onehot_directions: usize,
+    pub primitive_obs: PrimitiveObs,
+    /// Env steps between controller steps (c) and the largest goal
+    /// distance (k, metres).
+    pub controller_interval: u64,
+    pub controller_distance: f64,
+    pub controller_lr: f32,
+    /// 0 freezes the primitive.
+    pub primitive_lr: f32,
+}
+
+/// When a run evaluates and checkpoints, in generations (0: never).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Schedule {
+    pub eval_every: u64,
+    pub eval_episodes: usize,
+    pub checkpoint_every: u64,
+}
+
+impl Resolved {
     /// `scene` with this config's episode length and `robot`, on the
     /// default physics with this config's randomisation: what the run's
     /// envs are made of.
@@ -213,12 +267,46 @@ impl TrainConfig {
     ) -> crate::env::Scenario {
         let mut scenario =
             crate::env::Scenario::new(scene.with_episode_steps(self.episode_steps), robot);
-        scenario.randomize = self.randomization();
+        scenario.randomize = self.randomize;
         scenario
     }
+}
 
-    /// The domain randomisation of training episodes.
-    pub fn randomization(&self) -> Randomization {
+impl TrainConfig {
+    /// Checks the values (the error names the key) and splits them into
+    /// their typed parts.
+    pub fn resolve(&self) -> Result<Resolved, ConfigError> {
+        self.validate()?;
+        let method = match self.method {
+            MethodKind::Shes => MethodSettings::Shes(ShesSettings {
+                controller: self.controller,
+                goal_encoding: self.goal_encoding,
+                onehot_directions: self.onehot_directions,
+                primitive_obs: self.primitive_obs,
+                controller_interval: self.controller_interval,
+                controller_distance: self.controller_distance,
+                controller_lr: self.controller_lr(),
+                primitive_lr: self.primitive_lr(),
+            }),
+            MethodKind::Es => MethodSettings::Es,
+        };
+        Ok(Resolved {
+            es: self.es(),
+            randomize: self.randomization(),
+            episode_steps: self.episode_steps,
+            hidden: self.hidden.clone(),
+            init: self.init,
+            method,
+            schedule: Schedule {
+                eval_every: self.eval_every,
+                eval_episodes: self.eval_episodes,
+                checkpoint_every: self.checkpoint_every,
+            },
+            init_primitive: self.init_primitive.clone(),
+        })
+    }
+
+    fn randomization(&self) -> Randomization {
         Randomization {
             friction: self.randomize_friction,
             contact: self.randomize_contact,
@@ -228,8 +316,7 @@ impl TrainConfig {
         }
     }
 
-    /// The ES settings both networks share.
-    pub fn es(&self) -> EsConfig {
+    fn es(&self) -> EsConfig {
         EsConfig {
             population: self.policies,
             episodes: self.episodes,
@@ -247,11 +334,11 @@ impl TrainConfig {
         }
     }
 
-    pub fn controller_lr(&self) -> f32 {
+    fn controller_lr(&self) -> f32 {
         self.controller_lr.unwrap_or(self.lr)
     }
 
-    pub fn primitive_lr(&self) -> f32 {
+    fn primitive_lr(&self) -> f32 {
         self.primitive_lr.unwrap_or(self.lr)
     }
 
@@ -334,7 +421,7 @@ impl TrainConfig {
     }
 
     /// Checks the values; the error names the key.
-    pub fn validate(&self) -> Result<(), ConfigError> {
+    fn validate(&self) -> Result<(), ConfigError> {
         let bad = |key: &str, message: &str| {
             Err(ConfigError::Invalid {
                 key: key.into(),
@@ -450,7 +537,27 @@ mod tests {
             (c.controller_distance, c.noise_table_size),
             (5.0, 250_000_000)
         );
-        assert_eq!(c.validate().ok(), Some(()));
+        assert!(c.resolve().is_ok());
+    }
+
+    #[test]
+    fn resolves_into_the_parts_each_layer_takes() {
+        let mut c = TrainConfig::default();
+        c.set("lr=0.03").unwrap();
+        c.set("primitive_lr=0").unwrap();
+        c.set("randomize_mass=0.1").unwrap();
+        c.set("eval_every=7").unwrap();
+        let r = c.resolve().unwrap();
+        assert_eq!((r.es.population, r.es.lr), (c.policies, 0.03));
+        assert_eq!((r.randomize.mass, r.schedule.eval_every), (0.1, 7));
+        let MethodSettings::Shes(shes) = &r.method else {
+            panic!("{:?}", r.method)
+        };
+        // The controller's rate falls back on lr; the primitive's is its own.
+        assert_eq!((shes.controller_lr, shes.primitive_lr), (0.03, 0.0));
+        c.primitive_lr = None;
+        c.set("method=es").unwrap();
+        assert_eq!(c.resolve().unwrap().method, MethodSettings::Es);
     }
 
     #[test]
@@ -488,7 +595,7 @@ mod tests {
         assert!(e.contains("key=value"), "{e}");
         c.set("policies=30").unwrap();
         c.method = MethodKind::Shes;
-        let e = c.validate().unwrap_err().to_string();
+        let e = c.resolve().unwrap_err().to_string();
         assert!(e.contains("policies"), "{e}");
     }
 
@@ -516,7 +623,7 @@ mod tests {
         assert_eq!(TrainConfig::from_file(&c.to_toml(), "x").unwrap(), c);
         let robot = crate::sim::robot::RobotModel::ant().unwrap();
         let scene = crate::env::scenes::load("flagrun").unwrap();
-        let scenario = c.scenario(scene, robot);
+        let scenario = c.resolve().unwrap().scenario(scene, robot);
         assert_eq!(scenario.randomize.contact, 0.7);
         assert_eq!(scenario.randomize.friction, 0.2);
 
@@ -542,7 +649,7 @@ mod tests {
         );
 
         c.randomize_mass = 1.5;
-        let e = c.validate().unwrap_err().to_string();
+        let e = c.resolve().unwrap_err().to_string();
         assert!(e.contains("randomize_mass"), "{e}");
     }
 }

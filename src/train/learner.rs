@@ -7,7 +7,7 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::config::{MethodKind, TrainConfig};
+use super::config::{MethodKind, MethodSettings, Resolved};
 use super::export;
 use super::flat::{self, FlatTask};
 use crate::env::episode::{Agent, EpisodeEnd};
@@ -225,8 +225,8 @@ impl Learner for FlatEs<FlatTask> {
     }
 }
 
-/// The learner a config describes, on `scenario`'s envs.
-pub fn build(config: &TrainConfig, scenario: &Scenario) -> Result<Box<dyn Learner>, FieldError> {
+/// The learner a resolved config describes, on `scenario`'s envs.
+pub fn build(config: &Resolved, scenario: &Scenario) -> Result<Box<dyn Learner>, FieldError> {
     let probe = scenario.env(Mode::Training);
     let (obs, actions) = (probe.obs_size(), probe.action_size());
     let scale = scenario
@@ -235,13 +235,13 @@ pub fn build(config: &TrainConfig, scenario: &Scenario) -> Result<Box<dyn Learne
         .iter()
         .map(|a| a.ctrl_range[1].abs().max(a.ctrl_range[0].abs()))
         .fold(0.0, f64::max) as f32;
-    let learner: Box<dyn Learner> = match config.method {
-        MethodKind::Shes => {
-            let directions = match config.onehot_directions {
+    let learner: Box<dyn Learner> = match &config.method {
+        MethodSettings::Shes(shes) => {
+            let directions = match shes.onehot_directions {
                 0 => (crate::env::scenes::of(&scenario.scene).directions)(&scenario.scene),
                 n => n,
             };
-            let primitive_obs = match config.primitive_obs {
+            let primitive_obs = match shes.primitive_obs {
                 PrimitiveObs::Robot => probe.robot_obs(),
                 PrimitiveObs::Full => 0..obs,
             };
@@ -250,23 +250,23 @@ pub fn build(config: &TrainConfig, scenario: &Scenario) -> Result<Box<dyn Learne
                 actions,
                 scale,
                 &config.hidden,
-                config.controller,
+                shes.controller,
                 directions,
-                config.goal_encoding,
-                config.controller_interval,
-                config.controller_distance,
+                shes.goal_encoding,
+                shes.controller_interval,
+                shes.controller_distance,
             )
             .with_init(config.init)
             .with_primitive_obs(primitive_obs);
             let training = scenario.clone();
             let make_env: EnvFactory = Box::new(move || training.env(Mode::Training));
             Box::new(
-                Shes::new(h, config.es(), make_env)?
-                    .with_learning_rates(config.controller_lr(), config.primitive_lr())?,
+                Shes::new(h, config.es.clone(), make_env)?
+                    .with_learning_rates(shes.controller_lr, shes.primitive_lr)?,
             )
         }
-        MethodKind::Es => Box::new(FlatEs::new(
-            config.es(),
+        MethodSettings::Es => Box::new(FlatEs::new(
+            config.es.clone(),
             FlatTask {
                 policy: Mlp::new(obs, &config.hidden, actions, scale),
                 init: config.init,
@@ -275,14 +275,12 @@ pub fn build(config: &TrainConfig, scenario: &Scenario) -> Result<Box<dyn Learne
         )?),
     };
     let largest = learner.shapes().iter().map(|s| s.0).max().unwrap_or(0);
-    if config.noise_table_size < largest {
-        return Err(FieldError {
-            field: "noise_table_size",
-            message: format!(
-                "{} values cannot perturb a network of {largest} parameters",
-                config.noise_table_size
-            ),
-        });
+    let table = config.es.noise_table_size;
+    if table < largest {
+        return Err(FieldError::new(
+            "noise_table_size",
+            format!("{table} values cannot perturb a network of {largest} parameters"),
+        ));
     }
     Ok(learner)
 }

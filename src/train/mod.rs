@@ -45,7 +45,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 
-pub use config::{MethodKind, TrainConfig};
+pub use config::{MethodKind, MethodSettings, Resolved, Schedule, ShesSettings, TrainConfig};
 pub use learner::{EvalReport, GenerationMetrics, Learner};
 pub use trained::Trained;
 
@@ -101,7 +101,9 @@ pub enum Outcome {
 /// A run: its folder, configuration, what it trains and where it stands.
 pub struct Run {
     pub dir: PathBuf,
+    /// The config as `config.toml` records it, and resolved.
     pub config: TrainConfig,
+    pub resolved: Resolved,
     pub world: Scenario,
     pub learner: Box<dyn Learner>,
     /// One state per network (SHES: controller, primitive).
@@ -199,7 +201,7 @@ impl Run {
         robot: &RobotFiles,
         cancel: Arc<AtomicBool>,
     ) -> Result<Run> {
-        config.validate()?;
+        let resolved = config.resolve()?;
         if dir.join("config.toml").exists() {
             bail!(
                 "{} already holds a run: resume it with --resume, or choose another --out",
@@ -208,10 +210,10 @@ impl Run {
         }
         let (text, file) = crate::env::scenes::text(&config.scene)?;
         let scene = crate::env::scenes::parse(&text, &file)?;
-        let world = config.scenario(scene, robot.model()?);
-        let learner = learner::build(&config, &world)?;
+        let world = resolved.scenario(scene, robot.model()?);
+        let learner = learner::build(&resolved, &world)?;
         let mut state = learner.initial_state();
-        if let Some(path) = &config.init_primitive {
+        if let Some(path) = &resolved.init_primitive {
             state = with_primitive_from(learner.as_ref(), state, Path::new(path))?;
         }
         let bits = bits::current()?;
@@ -226,6 +228,7 @@ impl Run {
         let run = Run {
             dir: dir.to_path_buf(),
             config,
+            resolved,
             world,
             learner,
             state,
@@ -240,7 +243,7 @@ impl Run {
             marks: None,
             last_generation: None,
         };
-        if run.config.init_primitive.is_some() {
+        if run.resolved.init_primitive.is_some() {
             // The seeded start, so that resuming never needs the seed file.
             run.checkpoint()?;
         }
@@ -381,15 +384,16 @@ impl Run {
         cancel: Arc<AtomicBool>,
         writes: bool,
     ) -> Result<Run> {
-        config.validate()?;
+        let resolved = config.resolve()?;
         let scene_file = dir.join("scene.toml").display().to_string();
         let scene = crate::env::scenes::parse(&scene_text, &scene_file)?;
-        let world = config.scenario(scene, robot.model()?);
-        let learner = learner::build(&config, &world)?;
+        let world = resolved.scenario(scene, robot.model()?);
+        let learner = learner::build(&resolved, &world)?;
         Ok(Run {
             dir: dir.to_path_buf(),
             state: learner.initial_state(),
             config,
+            resolved,
             world,
             learner,
             cancel,
@@ -498,7 +502,7 @@ impl Run {
             false => None,
         };
         let per_item = self.learner.episodes_per_item() as u64;
-        let per_generation = self.config.policies as u64 * per_item;
+        let per_generation = self.resolved.es.population as u64 * per_item;
         let progress = Progress::new(generations, start_generation, per_generation, quiet);
         let mut last_saved = start_generation;
         let session = Instant::now();
@@ -543,7 +547,8 @@ impl Run {
                 tb.append(&serde_json::to_value(&line)?)?;
             }
             let g = self.generation();
-            if g.is_multiple_of(self.config.checkpoint_every.max(1)) || g == generations {
+            if g.is_multiple_of(self.resolved.schedule.checkpoint_every.max(1)) || g == generations
+            {
                 self.checkpoint()?;
                 last_saved = g;
             }
@@ -576,15 +581,15 @@ impl Run {
     /// `t0`), with the evaluation protocol's result when one is due.
     fn metrics_line(&self, m: GenerationMetrics, t0: &Instant, generations: u64) -> MetricsLine {
         let g = self.generation();
-        let every = self.config.eval_every;
+        let every = self.resolved.schedule.eval_every;
         let last = self.last_generation.unwrap_or(generations);
         let eval = (every > 0 && (g.is_multiple_of(every) || g == last)).then(|| {
             learner::evaluate(
                 self.learner.as_ref(),
                 &self.world,
                 &self.state,
-                self.config.eval_episodes,
-                self.config.seed,
+                self.resolved.schedule.eval_episodes,
+                self.resolved.es.seed,
                 None,
             )
         });

@@ -124,7 +124,7 @@ pub fn announce(run: &Run, threads: usize, ranks: Option<usize>, quiet: bool) {
 /// The run's noise table, its build time reported.
 pub fn noise_table(run: &Run, quiet: bool) -> NoiseTable {
     let built = std::time::Instant::now();
-    let noise = NoiseTable::new(run.config.noise_table_size, run.config.noise_seed);
+    let noise = NoiseTable::new(run.resolved.es.noise_table_size, run.resolved.es.noise_seed);
     if !quiet {
         eprintln!(
             "noise table built in {:.1} s; generation {} starts",

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use anyhow::{Result, bail};
 
-use super::{EvalReport, Learner, TrainConfig, learner};
+use super::{EvalReport, Learner, Resolved, TrainConfig, learner};
 use crate::env::Scenario;
 use crate::es::{EsState, checkpoint};
 use crate::hash::Fingerprint;
@@ -15,7 +15,9 @@ use crate::sim::scene::Scene;
 
 /// A trained policy with what it needs to act.
 pub struct Trained {
+    /// The config as the checkpoint records it, and resolved.
     pub config: TrainConfig,
+    pub resolved: Resolved,
     pub world: Scenario,
     pub learner: Box<dyn Learner>,
     pub state: Vec<EsState>,
@@ -37,7 +39,7 @@ impl Trained {
         } = checkpoint::load(path)?;
         let config =
             TrainConfig::from_file(&config_text, &format!("{} (its config)", path.display()))?;
-        config.validate()?;
+        let resolved = config.resolve()?;
         let run = path
             .parent()
             .and_then(Path::parent)
@@ -53,12 +55,13 @@ impl Trained {
             Some(r) => super::run_robot(r, robot.as_ref())?,
             None => robot.unwrap_or_else(RobotFiles::ant),
         };
-        let world = config.scenario(scene, robot.model()?);
-        let learner = learner::build(&config, &world)?;
+        let world = resolved.scenario(scene, robot.model()?);
+        let learner = learner::build(&resolved, &world)?;
         let state = learner::state_from(learner.as_ref(), states)
             .map_err(|m| anyhow::anyhow!("{}: {m}", path.display()))?;
         Ok(Trained {
             config,
+            resolved,
             world,
             learner,
             state,
@@ -103,7 +106,7 @@ impl Trained {
             &self.world,
             &self.state,
             episodes,
-            seed.unwrap_or(self.config.seed),
+            seed.unwrap_or(self.resolved.es.seed),
             flags,
         ))
     }

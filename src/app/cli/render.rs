@@ -78,7 +78,7 @@ pub fn render_episode(args: RenderArgs) -> Result<()> {
     let record = match checkpoint {
         Some(path) => {
             let Trained {
-                config,
+                resolved,
                 mut world,
                 mut learner,
                 mut state,
@@ -86,8 +86,8 @@ pub fn render_episode(args: RenderArgs) -> Result<()> {
             } = Trained::open(&path, robot.given()?)?;
             if let Some(s) = scene {
                 // Another scene: its networks must fit the checkpoint's.
-                world = config.scenario(crate::env::scenes::load(&s)?, world.robot);
-                learner = learner::build(&config, &world)?;
+                world = resolved.scenario(crate::env::scenes::load(&s)?, world.robot);
+                learner = learner::build(&resolved, &world)?;
                 state = learner::state_from(learner.as_ref(), state).map_err(|m| {
                     anyhow::anyhow!("{} does not fit --scene {s}: {m}", path.display())
                 })?;

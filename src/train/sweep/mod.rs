@@ -224,7 +224,7 @@ impl Setting {
                 .map_err(|e| anyhow::anyhow!("{file}: {key}.set: {e}"))?;
         }
         config
-            .validate()
+            .resolve()
             .map_err(|e| anyhow::anyhow!("{file}: {key}: {e}"))?;
         // The scene is read now, so that a bad one stops the sweep before
         // any run folder is made.
@@ -332,7 +332,7 @@ pub fn run(
             return Ok(SweepOutcome::Finished);
         };
         let run = &mut runs[i];
-        let key = (run.config.noise_table_size, run.config.noise_seed);
+        let key = (run.resolved.es.noise_table_size, run.resolved.es.noise_seed);
         let table = noise
             .entry(key)
             .or_insert_with(|| NoiseTable::new(key.0, key.1));
