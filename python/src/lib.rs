@@ -445,7 +445,7 @@ impl Policy {
         Ok(Policy {
             actor: learner.actor(&state),
             scene: config.scene.clone(),
-            method: format!("{:?}", config.method).to_lowercase(),
+            method: config.method.name().to_string(),
             generation: state[0].generation,
             inputs: probe.obs_size(),
             outputs: probe.action_size(),

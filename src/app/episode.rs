@@ -3,6 +3,7 @@
 //! every link's pose for a 3D replay. [`super::render`] draws a record as
 //! SVG, [`super::replay`] as HTML.
 
+use crate::env::episode::Agent;
 use crate::env::gather::Object;
 use crate::env::{Env, Mode, Scenario, Step};
 use crate::es::EsState;
@@ -85,25 +86,33 @@ pub fn trained<'a>(
 pub use crate::env::scenes::plural;
 
 /// A driver for [`record_episode`]: open-loop `controls`, one row per step,
-/// zeros once they run out, until the episode ends.
+/// zeros once they run out, until the episode ends; through the one
+/// episode loop ([`crate::env::episode::run`]), so its actions are f32 as
+/// every agent's are.
 pub fn open_loop(controls: &[Vec<f64>]) -> impl FnOnce(&mut dyn Env, u64, &mut EpisodeRecord) + '_ {
     move |env, seed, record| {
-        let zeros = vec![0.0; env.action_size()];
-        env.reset(seed);
-        let (torso, _) = env.torso_pose();
-        record.path.push([torso[0], torso[1]]);
-        loop {
-            let action = controls
-                .get(record.steps as usize)
-                .map_or(zeros.as_slice(), |c| c.as_slice());
-            let step = env.step(action);
-            record.total_reward += step.reward;
-            record.steps += 1;
-            record.path.push([step.info.torso[0], step.info.torso[1]]);
-            if step.terminated || step.truncated {
-                break;
+        let mut agent = OpenLoop { controls, step: 0 };
+        let end = crate::env::episode::run(env, &mut agent, seed, 0.0, Some(&mut record.path));
+        record.steps = end.steps;
+        record.total_reward = end.env_return;
+    }
+}
+
+/// Plays rows of controls in order, then zeros.
+struct OpenLoop<'a> {
+    controls: &'a [Vec<f64>],
+    step: usize,
+}
+
+impl Agent for OpenLoop<'_> {
+    fn act(&mut self, _obs: &[f32], _torso: [f64; 2], _yaw: f64, action: &mut [f32]) {
+        action.fill(0.0);
+        if let Some(row) = self.controls.get(self.step) {
+            for (a, &c) in action.iter_mut().zip(row) {
+                *a = c as f32;
             }
         }
+        self.step += 1;
     }
 }
 

@@ -24,6 +24,38 @@ pub struct AntBody {
     pub qvel: Vec<f64>,
 }
 
+/// An env that walks one [`AntBody`] (every built-in scene's).
+pub trait Embodied: Sized {
+    fn body_mut(&mut self) -> &mut AntBody;
+
+    /// Each training episode's robot and physics drawn from `randomize`.
+    fn with_randomization(mut self, randomize: Randomization) -> Self {
+        self.body_mut().set_randomization(randomize);
+        self
+    }
+}
+
+/// The [`Env`](super::Env) queries that an env with its [`AntBody`] in
+/// `self.body` and its observation buffer in `self.obs` answers from them:
+/// `obs_size`, `action_size`, `torso_pose` and `push_link_poses`.
+macro_rules! body_queries {
+    () => {
+        fn obs_size(&self) -> usize {
+            self.obs.len()
+        }
+        fn action_size(&self) -> usize {
+            self.body.num_controls()
+        }
+        fn torso_pose(&self) -> ([f64; 3], f64) {
+            self.body.torso()
+        }
+        fn push_link_poses(&self, out: &mut Vec<$crate::sim::physics::LinkPose>) {
+            self.body.push_link_poses(out);
+        }
+    };
+}
+pub(crate) use body_queries;
+
 impl AntBody {
     pub fn new(robot: RobotModel, physics: PhysicsConfig, walls: Vec<StaticBox>) -> AntBody {
         let world = World::with_walls(&robot, &physics, Base::Free, &walls);

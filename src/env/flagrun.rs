@@ -38,11 +38,11 @@
 use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 
 use super::TimeLimit;
-use super::body::AntBody;
+use super::body::{AntBody, Embodied, body_queries};
 use super::goal::{REACH_RADIUS, bearing_inputs, progress, walk_reward};
 use super::scene_entry::{SceneEntry, plural};
 use super::{Env, Info, Step, distance_2d};
-use crate::sim::physics::{LinkPose, PhysicsConfig};
+use crate::sim::physics::PhysicsConfig;
 use crate::sim::robot::RobotModel;
 use crate::sim::scene::{FlagRule, FlagrunScene, Scene};
 
@@ -102,15 +102,6 @@ pub const SCENE: SceneEntry = SceneEntry {
 };
 
 impl AntFlagrun {
-    /// Each training episode's robot and physics drawn from `randomize`.
-    pub fn with_randomization(
-        mut self,
-        randomize: crate::sim::randomize::Randomization,
-    ) -> AntFlagrun {
-        self.body.set_randomization(randomize);
-        self
-    }
-
     pub fn new(scene: FlagrunScene, robot: RobotModel, physics: PhysicsConfig) -> AntFlagrun {
         let body = AntBody::new(robot, physics, scene.arena.walls());
         let obs = vec![0.0; GOAL_INPUTS + body.obs_size()];
@@ -192,14 +183,14 @@ impl AntFlagrun {
     }
 }
 
-impl Env for AntFlagrun {
-    fn obs_size(&self) -> usize {
-        self.obs.len()
+impl Embodied for AntFlagrun {
+    fn body_mut(&mut self) -> &mut AntBody {
+        &mut self.body
     }
+}
 
-    fn action_size(&self) -> usize {
-        self.body.num_controls()
-    }
+impl Env for AntFlagrun {
+    body_queries!();
 
     /// sin θ, cos θ in [−1, 1], d / 1000 ≥ 0, then the robot's.
     fn obs_bounds(&self) -> Vec<(f32, f32)> {
@@ -210,14 +201,6 @@ impl Env for AntFlagrun {
 
     fn robot_obs(&self) -> std::ops::Range<usize> {
         GOAL_INPUTS..self.obs.len()
-    }
-
-    fn torso_pose(&self) -> ([f64; 3], f64) {
-        self.body.torso()
-    }
-
-    fn push_link_poses(&self, out: &mut Vec<LinkPose>) {
-        self.body.push_link_poses(out);
     }
 
     fn reset(&mut self, seed: u64) -> &[f32] {

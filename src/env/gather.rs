@@ -43,10 +43,10 @@ use rapier3d::parry::shape::Cuboid;
 use rapier3d::prelude::{Pose, Vector};
 
 use super::TimeLimit;
-use super::body::AntBody;
+use super::body::{AntBody, Embodied, body_queries};
 use super::scene_entry::{SceneEntry, plural};
 use super::{Env, Info, Step, distance_2d};
-use crate::sim::physics::{LinkPose, PhysicsConfig};
+use crate::sim::physics::PhysicsConfig;
 use crate::sim::robot::RobotModel;
 use crate::sim::scene::{GatherScene, Scene};
 use crate::sim::sensors;
@@ -105,15 +105,6 @@ pub const SCENE: SceneEntry = SceneEntry {
 };
 
 impl AntGather {
-    /// Each training episode's robot and physics drawn from `randomize`.
-    pub fn with_randomization(
-        mut self,
-        randomize: crate::sim::randomize::Randomization,
-    ) -> AntGather {
-        self.body.set_randomization(randomize);
-        self
-    }
-
     pub fn new(scene: GatherScene, robot: RobotModel, physics: PhysicsConfig) -> AntGather {
         let walls = scene.arena.walls();
         let wall_shapes = walls
@@ -204,18 +195,18 @@ impl AntGather {
     }
 }
 
+impl Embodied for AntGather {
+    fn body_mut(&mut self) -> &mut AntBody {
+        &mut self.body
+    }
+}
+
 impl Env for AntGather {
+    body_queries!();
+
     /// The objects of this episode (eaten ones keep their place, marked).
     fn objects(&self) -> &[Object] {
         &self.objects
-    }
-
-    fn obs_size(&self) -> usize {
-        self.obs.len()
-    }
-
-    fn action_size(&self) -> usize {
-        self.body.num_controls()
     }
 
     /// The robot's, the sensors in [0, 1], then the time (≥ 0).
@@ -228,14 +219,6 @@ impl Env for AntGather {
 
     fn robot_obs(&self) -> std::ops::Range<usize> {
         0..self.body.obs_size()
-    }
-
-    fn torso_pose(&self) -> ([f64; 3], f64) {
-        self.body.torso()
-    }
-
-    fn push_link_poses(&self, out: &mut Vec<LinkPose>) {
-        self.body.push_link_poses(out);
     }
 
     fn reset(&mut self, seed: u64) -> &[f32] {

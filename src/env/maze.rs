@@ -34,10 +34,10 @@
 use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 
 use super::TimeLimit;
-use super::body::AntBody;
+use super::body::{AntBody, Embodied, body_queries};
 use super::scene_entry::SceneEntry;
 use super::{Env, Info, Mode, Step, distance_2d};
-use crate::sim::physics::{LinkPose, PhysicsConfig};
+use crate::sim::physics::PhysicsConfig;
 use crate::sim::robot::RobotModel;
 use crate::sim::scene::{MazeScene, Scene};
 
@@ -84,15 +84,6 @@ pub const SCENE: SceneEntry = SceneEntry {
 };
 
 impl AntMaze {
-    /// Each training episode's robot and physics drawn from `randomize`.
-    pub fn with_randomization(
-        mut self,
-        randomize: crate::sim::randomize::Randomization,
-    ) -> AntMaze {
-        self.body.set_randomization(randomize);
-        self
-    }
-
     pub fn new(scene: MazeScene, robot: RobotModel, physics: PhysicsConfig, mode: Mode) -> AntMaze {
         let body = AntBody::new(robot, physics, scene.walls());
         let obs = vec![0.0; body.obs_size() + TASK_INPUTS];
@@ -147,14 +138,14 @@ impl AntMaze {
     }
 }
 
-impl Env for AntMaze {
-    fn obs_size(&self) -> usize {
-        self.obs.len()
+impl Embodied for AntMaze {
+    fn body_mut(&mut self) -> &mut AntBody {
+        &mut self.body
     }
+}
 
-    fn action_size(&self) -> usize {
-        self.body.num_controls()
-    }
+impl Env for AntMaze {
+    body_queries!();
 
     /// The robot's, then the time (≥ 0) and the target (unbounded).
     fn obs_bounds(&self) -> Vec<(f32, f32)> {
@@ -166,14 +157,6 @@ impl Env for AntMaze {
 
     fn robot_obs(&self) -> std::ops::Range<usize> {
         0..self.body.obs_size()
-    }
-
-    fn torso_pose(&self) -> ([f64; 3], f64) {
-        self.body.torso()
-    }
-
-    fn push_link_poses(&self, out: &mut Vec<LinkPose>) {
-        self.body.push_link_poses(out);
     }
 
     fn reset(&mut self, seed: u64) -> &[f32] {

@@ -26,10 +26,10 @@
 use rand::{SeedableRng, rngs::Xoshiro256PlusPlus};
 
 use super::TimeLimit;
-use super::body::AntBody;
+use super::body::{AntBody, Embodied, body_queries};
 use super::scene_entry::SceneEntry;
 use super::{Env, Info, Step};
-use crate::sim::physics::{LinkPose, PhysicsConfig};
+use crate::sim::physics::PhysicsConfig;
 use crate::sim::robot::RobotModel;
 use crate::sim::scene::{OpenScene, Scene};
 
@@ -69,15 +69,6 @@ pub const SCENE: SceneEntry = SceneEntry {
 };
 
 impl AntWalk {
-    /// Each training episode's robot and physics drawn from `randomize`.
-    pub fn with_randomization(
-        mut self,
-        randomize: crate::sim::randomize::Randomization,
-    ) -> AntWalk {
-        self.body.set_randomization(randomize);
-        self
-    }
-
     pub fn new(scene: OpenScene, robot: RobotModel, physics: PhysicsConfig) -> AntWalk {
         let limits = robot
             .actuators
@@ -114,14 +105,14 @@ impl AntWalk {
     }
 }
 
-impl Env for AntWalk {
-    fn obs_size(&self) -> usize {
-        self.obs.len()
+impl Embodied for AntWalk {
+    fn body_mut(&mut self) -> &mut AntBody {
+        &mut self.body
     }
+}
 
-    fn action_size(&self) -> usize {
-        self.body.num_controls()
-    }
+impl Env for AntWalk {
+    body_queries!();
 
     fn obs_bounds(&self) -> Vec<(f32, f32)> {
         self.body.obs_bounds()
@@ -129,14 +120,6 @@ impl Env for AntWalk {
 
     fn robot_obs(&self) -> std::ops::Range<usize> {
         0..self.obs.len()
-    }
-
-    fn torso_pose(&self) -> ([f64; 3], f64) {
-        self.body.torso()
-    }
-
-    fn push_link_poses(&self, out: &mut Vec<LinkPose>) {
-        self.body.push_link_poses(out);
     }
 
     fn reset(&mut self, seed: u64) -> &[f32] {
