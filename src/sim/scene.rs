@@ -212,53 +212,48 @@ impl Scene {
         Ok(kind.kind)
     }
 
-    /// The kind of scene, as its files declare it.
-    pub fn kind(&self) -> &'static str {
+    /// The kind's own data, as every kind answers it: the one place that
+    /// matches on the kind (with [`Scene::layout_mut`]).
+    fn layout(&self) -> &dyn Layout {
         match self {
-            Scene::Maze(_) => "maze",
-            Scene::Gather(_) => "gather",
-            Scene::Flagrun(_) => "flagrun",
-            Scene::Open(_) => "open",
+            Scene::Maze(m) => m,
+            Scene::Gather(g) => g,
+            Scene::Flagrun(f) => f,
+            Scene::Open(o) => o,
         }
     }
 
-    pub fn episode_steps(&self) -> u64 {
+    fn layout_mut(&mut self) -> &mut dyn Layout {
         match self {
-            Scene::Maze(m) => m.episode_steps,
-            Scene::Gather(g) => g.episode_steps,
-            Scene::Flagrun(f) => f.episode_steps,
-            Scene::Open(o) => o.episode_steps,
+            Scene::Maze(m) => m,
+            Scene::Gather(g) => g,
+            Scene::Flagrun(f) => f,
+            Scene::Open(o) => o,
         }
+    }
+
+    /// The kind of scene, as its files declare it.
+    pub fn kind(&self) -> &'static str {
+        self.layout().kind()
+    }
+
+    pub fn episode_steps(&self) -> u64 {
+        *self.layout().episode_steps()
     }
 
     /// The same scene with episodes of `steps` env steps.
     pub fn with_episode_steps(mut self, steps: u64) -> Scene {
-        match &mut self {
-            Scene::Maze(m) => m.episode_steps = steps,
-            Scene::Gather(g) => g.episode_steps = steps,
-            Scene::Flagrun(f) => f.episode_steps = steps,
-            Scene::Open(o) => o.episode_steps = steps,
-        }
+        *self.layout_mut().episode_steps_mut() = steps;
         self
     }
 
     pub fn start(&self) -> &Start {
-        match self {
-            Scene::Maze(m) => &m.start,
-            Scene::Gather(g) => &g.start,
-            Scene::Flagrun(f) => &f.start,
-            Scene::Open(o) => &o.start,
-        }
+        self.layout().start()
     }
 
     /// The scene's fixed boxes.
     pub fn walls(&self) -> Vec<StaticBox> {
-        match self {
-            Scene::Maze(m) => m.walls(),
-            Scene::Gather(g) => g.arena.walls(),
-            Scene::Flagrun(f) => f.arena.walls(),
-            Scene::Open(_) => Vec::new(),
-        }
+        self.layout().walls()
     }
 
     /// Checks the values; the error names the file and the field.
@@ -272,12 +267,7 @@ impl Scene {
             }
             Ok(())
         };
-        let checked = common().and_then(|()| match self {
-            Scene::Maze(m) => m.check(),
-            Scene::Gather(g) => g.check(),
-            Scene::Flagrun(f) => f.check(),
-            Scene::Open(o) => o.check(),
-        });
+        let checked = common().and_then(|()| self.layout().check());
         checked.map_err(|(field, message)| SceneError::Invalid {
             file: file.to_string(),
             field,
@@ -288,6 +278,40 @@ impl Scene {
 
 /// A check's verdict: the field at fault and what is wrong with it.
 type Check = Result<(), (String, String)>;
+
+/// What a kind of scene's data answers. A new kind is its struct with
+/// this trait, its [`Scene`] variant and its arm in [`Scene::layout`] and
+/// [`Scene::layout_mut`].
+trait Layout {
+    /// The `kind` its files declare.
+    fn kind(&self) -> &'static str;
+    fn episode_steps(&self) -> &u64;
+    fn episode_steps_mut(&mut self) -> &mut u64;
+    fn start(&self) -> &Start;
+    /// Its fixed boxes.
+    fn walls(&self) -> Vec<StaticBox>;
+    /// The values' checks (the kind's own; [`Scene::validate`] adds the
+    /// file and those every scene shares).
+    fn check(&self) -> Check;
+}
+
+/// The [`Layout`] fields every kind's struct has by the same name.
+macro_rules! common_layout {
+    ($kind:literal) => {
+        fn kind(&self) -> &'static str {
+            $kind
+        }
+        fn episode_steps(&self) -> &u64 {
+            &self.episode_steps
+        }
+        fn episode_steps_mut(&mut self) -> &mut u64 {
+            &mut self.episode_steps
+        }
+        fn start(&self) -> &Start {
+            &self.start
+        }
+    };
+}
 
 fn bad(field: &str, message: String) -> Check {
     Err((field.to_string(), message))
@@ -317,9 +341,13 @@ fn check_arena(a: &Arena, t: &Termination) -> Check {
     Ok(())
 }
 
-impl MazeScene {
-    /// The values' checks (the kind's own; [`Scene::validate`] adds the
-    /// file and those every scene shares).
+impl Layout for MazeScene {
+    common_layout!("maze");
+
+    fn walls(&self) -> Vec<StaticBox> {
+        MazeScene::walls(self)
+    }
+
     fn check(&self) -> Check {
         if !positive(self.maze.block_size) {
             return bad("maze.block_size", "must be > 0".into());
@@ -389,9 +417,13 @@ impl MazeScene {
     }
 }
 
-impl GatherScene {
-    /// The values' checks (the kind's own; [`Scene::validate`] adds the
-    /// file and those every scene shares).
+impl Layout for GatherScene {
+    common_layout!("gather");
+
+    fn walls(&self) -> Vec<StaticBox> {
+        self.arena.walls()
+    }
+
     fn check(&self) -> Check {
         let a = &self.arena;
         check_arena(a, &self.termination)?;
@@ -431,9 +463,13 @@ impl GatherScene {
     }
 }
 
-impl FlagrunScene {
-    /// The values' checks (the kind's own; [`Scene::validate`] adds the
-    /// file and those every scene shares).
+impl Layout for FlagrunScene {
+    common_layout!("flagrun");
+
+    fn walls(&self) -> Vec<StaticBox> {
+        self.arena.walls()
+    }
+
     fn check(&self) -> Check {
         check_arena(&self.arena, &self.termination)?;
         let r = &self.flags;
@@ -455,9 +491,13 @@ impl FlagrunScene {
     }
 }
 
-impl OpenScene {
-    /// The values' checks (the kind's own; [`Scene::validate`] adds the
-    /// file and those every scene shares).
+impl Layout for OpenScene {
+    common_layout!("open");
+
+    fn walls(&self) -> Vec<StaticBox> {
+        Vec::new()
+    }
+
     fn check(&self) -> Check {
         let t = &self.termination;
         if !(t.min_z.is_finite() && t.max_z.is_finite() && t.min_z < t.max_z) {
