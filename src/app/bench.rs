@@ -471,7 +471,7 @@ pub fn rollout(model: &RobotModel, runs: usize) -> Result<RolloutBench> {
     let world = resolved.scenario(scene, model.clone());
     let cancel = AtomicBool::new(false);
     let learner = crate::train::learner::build(&resolved, &world)?;
-    let noise = crate::es::NoiseTable::new(config.noise_table_size, config.noise_seed);
+    let noise = crate::es::NoiseTable::new(resolved.es.noise_table_size, resolved.es.noise_seed);
     let rate = |threads: usize| -> Result<f64> {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)

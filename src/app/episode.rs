@@ -17,7 +17,7 @@ use crate::train::learner::{Learner, Recording};
 pub struct EpisodeRecord {
     pub title: String,
     pub walls: Vec<StaticBox>,
-    /// Torso (x, y) at reset and after every step.
+    /// Torso (x, y) at reset and after every step (but a failed one).
     pub path: Vec<[f64; 2]>,
     pub targets: Vec<[f64; 2]>,
     /// Drawn as a circle around each target (the maze's success radius).
@@ -85,9 +85,10 @@ pub fn trained<'a>(
 
 pub use crate::env::scenes::plural;
 
-/// A driver for [`record_episode`]: open-loop `controls`, one row per step,
-/// zeros once they run out, until the episode ends; through the one
-/// episode loop ([`crate::env::episode::run`]), so its actions are f32 as
+/// A driver for [`record_episode`]: open-loop `controls`, one row per step
+/// (each as wide as the env's actions, as `trace`'s parser checks), zeros
+/// once they run out, until the episode ends; through the one episode loop
+/// ([`crate::env::episode::run`]), so its actions are rounded to f32 as
 /// every agent's are.
 pub fn open_loop(controls: &[Vec<f64>]) -> impl FnOnce(&mut dyn Env, u64, &mut EpisodeRecord) + '_ {
     move |env, seed, record| {
@@ -108,6 +109,7 @@ impl Agent for OpenLoop<'_> {
     fn act(&mut self, _obs: &[f32], _torso: [f64; 2], _yaw: f64, action: &mut [f32]) {
         action.fill(0.0);
         if let Some(row) = self.controls.get(self.step) {
+            debug_assert_eq!(row.len(), action.len(), "a row per actuator");
             for (a, &c) in action.iter_mut().zip(row) {
                 *a = c as f32;
             }

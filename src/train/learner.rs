@@ -294,7 +294,7 @@ pub fn state_from(learner: &dyn Learner, states: Vec<EsState>) -> Result<Vec<EsS
         .collect();
     if have.len() != want.len() {
         return Err(format!(
-            "it holds {} networks, the config builds {} (a {} run)",
+            "it holds {} networks, the config builds {} ({})",
             have.len(),
             want.len(),
             if want.len() == 2 {

@@ -101,7 +101,7 @@ pub fn announce(run: &Run, threads: usize, ranks: Option<usize>, quiet: bool) {
     if let Some(notice) = &run.notice {
         eprintln!("{notice}");
     }
-    let c = &run.config;
+    let (c, es) = (&run.config, &run.resolved.es);
     let plural = crate::env::scenes::plural;
     let threads = plural(threads, "thread");
     let workers = match ranks {
@@ -113,11 +113,11 @@ pub fn announce(run: &Run, threads: usize, ranks: Option<usize>, quiet: bool) {
         run.dir.display(),
         c.method.title(),
         c.scene,
-        c.policies,
-        c.episodes,
-        c.episode_steps,
-        c.noise_table_size,
-        c.noise_table_size as f64 * 4e-9,
+        es.population,
+        es.episodes,
+        run.resolved.episode_steps,
+        es.noise_table_size,
+        es.noise_table_size as f64 * 4e-9,
     );
 }
 
