@@ -127,6 +127,39 @@ fn a_sweep_runs_every_setting_and_seed_to_the_end_keeping_its_marks() {
 }
 
 #[test]
+fn a_setting_of_its_own_length_ends_there_and_reports_its_own_marks() {
+    let dir = temp_dir("lengths");
+    let file = sweep_file(&dir, 4, "[2]", "");
+    let text = std::fs::read_to_string(&file).unwrap().replace(
+        "[setting.maze]\n",
+        "[setting.maze]\ngenerations = 6\nmarks = [3]\n",
+    );
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join("out");
+    ok(sweep(&["run", "--quiet"], &file, &out));
+    let names: Vec<String> = checkpoints(&out).into_iter().map(|(n, _)| n).collect();
+    let mut expected = Vec::new();
+    for (run, marks) in [
+        ("gather/seed-1", [2, 4]),
+        ("gather/seed-2", [2, 4]),
+        ("maze/seed-1", [3, 6]),
+        ("maze/seed-2", [3, 6]),
+    ] {
+        for m in marks {
+            expected.push(format!("{run}/gen-{m:06}.ckpt"));
+        }
+        expected.push(format!("{run}/latest.ckpt"));
+    }
+    assert_eq!(names, expected);
+    assert_eq!(generations_done(&out), 4 + 4 + 6 + 6);
+    let report = String::from_utf8(ok(sweep(&["report"], &file, &out)).stdout).unwrap();
+    for row in ["| gather | 4 |", "| maze | 3 |", "| maze | 6 |"] {
+        assert!(report.contains(row), "{row} in\n{report}");
+    }
+    assert!(!report.contains("| maze | 4 |"), "{report}");
+}
+
+#[test]
 fn a_sweep_stopped_by_sigint_and_run_again_writes_what_a_straight_one_writes() {
     let dir = temp_dir("sigint");
     let file = sweep_file(&dir, 30, "[10, 20]", "");
@@ -248,19 +281,42 @@ fn the_report_gives_what_eval_gives_and_caches_it() {
     for (path, text) in cached {
         assert_eq!(std::fs::read_to_string(path).unwrap(), text);
     }
-    // The MuJoCo column, from what tools/sweep_mujoco.py writes.
+    // The MuJoCo column, from what tools/sweep_mujoco.py writes: the
+    // protocol and the checkpoint's hash, as the cached evaluation has them.
     assert!(!report.contains("MuJoCo"));
-    for (seed, best) in [(1, 0.5), (2, 1.5)] {
+    let mujoco = |seed: u64, best: f64, hash: &str| {
         let path = out.join(format!("gather/seed-{seed}/mujoco-gen-000002.json"));
-        std::fs::write(path, format!("{{\"score\": 0.0, \"score_best\": {best}}}")).unwrap();
-    }
+        let text = format!(
+            "{{\"score\": 0.0, \"score_best\": {best}, \"eval_episodes\": 3, \
+             \"eval_seed\": 1000, \"checkpoint_hash\": \"{hash}\"}}"
+        );
+        std::fs::write(path, text).unwrap();
+    };
+    let hash = |seed: u64| {
+        let cache = out.join(format!("gather/seed-{seed}/eval-gen-000002.json"));
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(cache).unwrap()).unwrap();
+        v["checkpoint_hash"].as_str().unwrap().to_string()
+    };
+    mujoco(1, 0.5, &hash(1));
+    mujoco(2, 1.5, &hash(2));
+    let summary_of = |report: &str| {
+        report
+            .lines()
+            .find(|l| l.starts_with("| gather | 2 | 0.0 | 2/2 |"))
+            .unwrap()
+            .to_string()
+    };
     let report = String::from_utf8(ok(sweep(&["report"], &file, &out)).stdout).unwrap();
-    let summary = report
-        .lines()
-        .find(|l| l.starts_with("| gather | 2 | 0.0 | 2/2 |"))
-        .unwrap();
+    let summary = summary_of(&report);
     assert!(summary.ends_with("| 1.00 ± 0.50 |"), "{summary}");
     assert!(report.contains("| MuJoCo score_best |"));
+    // A MuJoCo file of another checkpoint is left out, with a warning.
+    mujoco(2, 1.5, "0123456789abcdef");
+    let output = ok(sweep(&["report"], &file, &out));
+    let summary = summary_of(&String::from_utf8(output.stdout).unwrap());
+    assert!(summary.ends_with("| 0.50 |"), "{summary}");
+    assert!(String::from_utf8_lossy(&output.stderr).contains("left out"));
 }
 
 #[test]

@@ -7,8 +7,10 @@ episodes (tools/mujoco_rollout.py).
         --out docs/runs/table1-100m [--shes target/release/shes] [--all-marks]
 
 Writes RUN/mujoco-gen-NNNNNN.json (mujoco_rollout.py's report, with the
-protocol and the checkpoint's SHA-256, so a second call skips what is done);
-`shes sweep report` shows its score_best (else score) beside shes's. Gather
+protocol and the checkpoint's SHA-256 and FNV-1a hash, so a second call
+skips what is done); `shes sweep report` shows its score_best (else score)
+beside shes's when its protocol and FNV-1a hash are those of the
+checkpoint it evaluated. Gather
 needs the shes Python package (`pip install ./python`) for its apples and
 bombs, and `pip install mujoco`.
 """
@@ -22,6 +24,14 @@ import tempfile
 import tomllib
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def fnv1a(data):
+    """64-bit FNV-1a, as `shes` hashes a checkpoint (16 hex digits)."""
+    h = 0xCBF29CE484222325
+    for b in data:
+        h = ((h ^ b) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+    return f"{h:016x}"
 
 
 def runs(sweep, out):
@@ -43,18 +53,21 @@ def main():
     out = args.out or os.path.join("runs", sweep["name"])
     episodes = sweep.get("eval_episodes", 50)
     seed = sweep.get("eval_seed", 1000)
-    marks = sorted(set(sweep.get("marks", [])) | {sweep["generations"]})
-    if not args.all_marks:
-        marks = [sweep["generations"]]
     done = 0
     for setting, run_seed, run in runs(sweep, out):
+        own = sweep["setting"][setting]
+        last = own.get("generations", sweep["generations"])
+        marks = own.get("marks", [] if "generations" in own else sweep.get("marks", []))
+        marks = sorted(set(marks) | {last}) if args.all_marks else [last]
         for g in marks:
             ckpt = os.path.join(run, "checkpoints", f"gen-{g:06d}.ckpt")
             if not os.path.exists(ckpt):
                 continue
             target = os.path.join(run, f"mujoco-gen-{g:06d}.json")
-            digest = hashlib.sha256(open(ckpt, "rb").read()).hexdigest()
-            protocol = {"eval_episodes": episodes, "eval_seed": seed, "checkpoint_sha256": digest}
+            data = open(ckpt, "rb").read()
+            digest = hashlib.sha256(data).hexdigest()
+            protocol = {"eval_episodes": episodes, "eval_seed": seed, "checkpoint_sha256": digest,
+                        "checkpoint_hash": fnv1a(data)}
             if os.path.exists(target):
                 old = json.load(open(target))
                 if all(old.get(k) == v for k, v in protocol.items()):

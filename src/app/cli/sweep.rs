@@ -15,8 +15,9 @@ use crate::train::sweep::{self, RunOptions, Sweep, SweepOutcome};
 pub enum SweepCommand {
     /// Create or resume every run of a sweep file (DIR/SETTING/seed-S/,
     /// each a normal run folder), always advancing the run furthest behind
-    /// by one generation, until all reach `generations`. Mark generations
-    /// are kept as checkpoints/gen-NNNNNN.ckpt, latest.ckpt always.
+    /// (by share done) by one generation, until all reach their
+    /// `generations`. Mark generations are kept as
+    /// checkpoints/gen-NNNNNN.ckpt, latest.ckpt always.
     Run(RunArgs),
     /// Evaluate every mark checkpoint the runs reached (cached as
     /// RUN/eval-gen-NNNNNN.json) and write DIR/report.md (mean ± standard
@@ -27,7 +28,8 @@ pub enum SweepCommand {
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
     /// The sweep file (TOML: name, generations, marks, seeds, eval_episodes,
-    /// eval_seed, [setting.NAME] tables of config = FILE and set = { ... }).
+    /// eval_seed, [setting.NAME] tables of config = FILE, set = { ... } and
+    /// optionally the setting's own generations and marks).
     file: PathBuf,
     /// Where the runs go [default: runs/<name>].
     #[arg(long)]

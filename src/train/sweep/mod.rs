@@ -17,7 +17,14 @@
 //! [setting.shes-gather]
 //! config = "../paper/shes-gather.toml"   # relative to this file's folder
 //! set = { lr = 0.02 }        # optional overrides, typed TOML values
+//! [setting.one-episode]      # a setting may train to its own generation,
+//! set = { episodes = 1 }     # with its own marks: at 128,000 env steps a
+//! generations = 785          # generation, 785 are the same 100.5 M
+//! marks = [250, 500]
 //! ```
+//!
+//! Runs stay level by their share done (generation / generations), so
+//! settings of different lengths finish together.
 
 use std::collections::{BTreeMap, HashMap};
 use std::io::IsTerminal;
@@ -70,6 +77,11 @@ struct SettingFile {
     config: Option<PathBuf>,
     #[serde(default)]
     set: toml::Table,
+    /// This setting's own last generation and marks (default: the
+    /// sweep's; its own generations without its own marks keep none but
+    /// the last).
+    generations: Option<u64>,
+    marks: Option<Vec<u64>>,
 }
 
 /// A checked sweep: every setting's config resolved.
@@ -78,11 +90,6 @@ pub struct Sweep {
     /// The sweep file, as named.
     pub file: PathBuf,
     pub name: String,
-    /// The generation every run trains to.
-    pub generations: u64,
-    /// Generations whose checkpoints are kept (`gen-NNNNNN.ckpt`) and
-    /// evaluated, ascending; always ends with `generations`.
-    pub marks: Vec<u64>,
     pub seeds: Vec<u64>,
     pub eval_episodes: usize,
     pub eval_seed: u64,
@@ -90,11 +97,17 @@ pub struct Sweep {
     pub settings: Vec<Setting>,
 }
 
-/// One setting: its name (its folder) and its config, the seed aside.
+/// One setting: its name (its folder), its config (the seed aside) and how
+/// far its runs go.
 #[derive(Debug)]
 pub struct Setting {
     pub name: String,
     pub config: TrainConfig,
+    /// The generation its runs train to.
+    pub generations: u64,
+    /// Generations whose checkpoints are kept (`gen-NNNNNN.ckpt`) and
+    /// evaluated, ascending; always ends with `generations`.
+    pub marks: Vec<u64>,
 }
 
 /// One run of a sweep: a setting at a seed, in its folder.
@@ -144,12 +157,8 @@ impl Sweep {
         if let Some(s) = raw.seeds.iter().find(|s| !seen.insert(**s)) {
             bail!("{file}: seeds: {s} is listed twice");
         }
-        if let Some(m) = raw.marks.iter().find(|&&m| m == 0 || m > raw.generations) {
-            bail!(
-                "{file}: marks: {m} is not a generation the runs reach (1 to generations = {})",
-                raw.generations
-            );
-        }
+        let marks = checked_marks(raw.marks.clone(), raw.generations)
+            .map_err(|m| anyhow::anyhow!("{file}: marks: {m}"))?;
         if raw.eval_episodes == 0 {
             bail!("{file}: eval_episodes: must be at least 1");
         }
@@ -162,17 +171,14 @@ impl Sweep {
         let settings = raw
             .setting
             .into_iter()
-            .map(|(name, s)| Setting::resolve(name, s, folder, &file.to_string()))
+            .map(|(name, s)| {
+                let length = (raw.generations, &marks);
+                Setting::resolve(name, s, length, folder, &file.to_string())
+            })
             .collect::<Result<Vec<_>>>()?;
-        let mut marks = raw.marks;
-        marks.push(raw.generations);
-        marks.sort_unstable();
-        marks.dedup();
         Ok(Sweep {
             file: path.to_path_buf(),
             name: raw.name,
-            generations: raw.generations,
-            marks,
             seeds: raw.seeds,
             eval_episodes: raw.eval_episodes,
             eval_seed: raw.eval_seed,
@@ -200,11 +206,41 @@ impl Sweep {
     }
 }
 
+/// `marks` with `generations` added, ascending, each in 1..=generations.
+fn checked_marks(mut marks: Vec<u64>, generations: u64) -> Result<Vec<u64>, String> {
+    if let Some(m) = marks.iter().find(|&&m| m == 0 || m > generations) {
+        return Err(format!(
+            "{m} is not a generation the runs reach (1 to generations = {generations})"
+        ));
+    }
+    marks.push(generations);
+    marks.sort_unstable();
+    marks.dedup();
+    Ok(marks)
+}
+
 impl Setting {
-    /// The setting `name` of the sweep file `file` (in `folder`).
-    fn resolve(name: String, raw: SettingFile, folder: &Path, file: &str) -> Result<Setting> {
+    /// The setting `name` of the sweep file `file` (in `folder`), whose
+    /// runs go to the sweep's (generations, marks) unless it says.
+    fn resolve(
+        name: String,
+        raw: SettingFile,
+        (sweep_generations, sweep_marks): (u64, &Vec<u64>),
+        folder: &Path,
+        file: &str,
+    ) -> Result<Setting> {
         let key = format!("setting.{name}");
         folder_name(&name).map_err(|m| anyhow::anyhow!("{file}: {key}: {m}"))?;
+        let generations = raw.generations.unwrap_or(sweep_generations);
+        if generations == 0 {
+            bail!("{file}: {key}.generations: must be at least 1");
+        }
+        let marks = match (raw.marks, raw.generations) {
+            (Some(own), _) => checked_marks(own, generations),
+            (None, Some(_)) => checked_marks(Vec::new(), generations),
+            (None, None) => Ok(sweep_marks.clone()),
+        }
+        .map_err(|m| anyhow::anyhow!("{file}: {key}.marks: {m}"))?;
         let mut config = match &raw.config {
             Some(c) => {
                 let path = folder.join(c);
@@ -232,7 +268,12 @@ impl Setting {
             .with_context(|| format!("{file}: {key}: scene"))?;
         crate::env::scenes::parse(&text, &scene_file)
             .with_context(|| format!("{file}: {key}: scene"))?;
-        Ok(Setting { name, config })
+        Ok(Setting {
+            name,
+            config,
+            generations,
+            marks,
+        })
     }
 }
 
@@ -303,11 +344,11 @@ pub fn run(
             None => Run::create(&p.dir, p.config(), &RobotFiles::ant(), cancel.clone()),
         })
         .collect::<Result<_>>()?;
-    for run in &mut runs {
-        run.marks = Some(sweep.marks.clone());
-        run.last_generation = Some(sweep.generations);
+    for (run, p) in runs.iter_mut().zip(&planned) {
+        run.marks = Some(p.setting.marks.clone());
+        run.last_generation = Some(p.setting.generations);
     }
-    let mut progress = SweepProgress::new(sweep, &runs, options.quiet);
+    let mut progress = SweepProgress::new(sweep, &planned, &runs, options.quiet);
     // A time too far off to represent is no deadline.
     let deadline = options
         .minutes
@@ -323,11 +364,12 @@ pub fn run(
             progress.finish();
             return Ok(SweepOutcome::OutOfTime);
         }
-        // The run furthest behind; the first of those in sweep order.
-        let Some(i) = (0..runs.len())
-            .filter(|&i| runs[i].generation() < sweep.generations)
-            .min_by_key(|&i| (runs[i].generation(), i))
-        else {
+        let reached: Vec<(u64, u64)> = runs
+            .iter()
+            .zip(&planned)
+            .map(|(r, p)| (r.generation(), p.setting.generations))
+            .collect();
+        let Some(i) = furthest_behind(&reached) else {
             progress.finish();
             return Ok(SweepOutcome::Finished);
         };
@@ -344,6 +386,19 @@ pub fn run(
         }
         progress.done(&planned[i], run);
     }
+}
+
+/// Of runs at (generation, last generation), the unfinished one furthest
+/// behind by its share done, the first of those in sweep order.
+fn furthest_behind(reached: &[(u64, u64)]) -> Option<usize> {
+    (0..reached.len())
+        .filter(|&i| reached[i].0 < reached[i].1)
+        .min_by(|&i, &j| {
+            let ((gi, ni), (gj, nj)) = (reached[i], reached[j]);
+            (u128::from(gi) * u128::from(nj))
+                .cmp(&(u128::from(gj) * u128::from(ni)))
+                .then(i.cmp(&j))
+        })
 }
 
 /// The run `p` if its folder holds one (checked against the sweep), else
@@ -391,25 +446,34 @@ struct SweepProgress {
 }
 
 impl SweepProgress {
-    fn new(sweep: &Sweep, runs: &[Run], quiet: bool) -> SweepProgress {
-        let total = sweep.generations * runs.len() as u64;
+    fn new(sweep: &Sweep, planned: &[Planned], runs: &[Run], quiet: bool) -> SweepProgress {
+        let total: u64 = planned.iter().map(|p| p.setting.generations).sum();
         let done: u64 = runs
             .iter()
-            .map(|r| r.generation().min(sweep.generations))
+            .zip(planned)
+            .map(|(r, p)| r.generation().min(p.setting.generations))
             .sum();
+        let lengths: Vec<String> = sweep
+            .settings
+            .iter()
+            .map(|s| {
+                format!(
+                    "{} to generation {}, marks {:?}",
+                    s.name, s.generations, s.marks
+                )
+            })
+            .collect();
         let tty = std::io::stderr().is_terminal();
         if !quiet {
             eprintln!(
-                "sweep {}: {} runs ({} settings x {} seeds) to generation {}, {} of {} \
-                 generations done; marks {:?}",
+                "sweep {}: {} runs ({} settings x {} seeds), {} of {} generations done; {}",
                 sweep.name,
                 runs.len(),
                 sweep.settings.len(),
                 sweep.seeds.len(),
-                sweep.generations,
                 done,
                 total,
-                sweep.marks
+                lengths.join("; ")
             );
         }
         let bar = (!quiet && tty).then(|| {
@@ -503,7 +567,15 @@ config = "../paper/ses-gather.toml"
     #[test]
     fn a_sweep_resolves_each_setting_once() {
         let s = parse(GOOD).unwrap();
-        assert_eq!(s.marks, vec![2, 4], "the last generation is a mark");
+        assert_eq!(
+            s.settings[0].marks,
+            vec![2, 4],
+            "the last generation is a mark"
+        );
+        assert_eq!(
+            (s.settings[1].generations, s.settings[1].marks.len()),
+            (4, 2)
+        );
         assert_eq!((s.eval_episodes, s.eval_seed), (50, 1000));
         assert_eq!(s.settings[0].config.policies, 8);
         assert_eq!(s.settings[0].config.hidden, vec![16]);
@@ -544,6 +616,39 @@ config = "../paper/ses-gather.toml"
             assert!(e.contains("configs/sweeps/test.toml"), "{e}");
             assert!(e.contains(key), "{key}: {e}");
         }
+    }
+
+    #[test]
+    fn a_setting_may_train_to_its_own_generation() {
+        let text = GOOD.replace("[setting.b]", "[setting.b]\ngenerations = 12\nmarks = [6]");
+        let s = parse(&text).unwrap();
+        assert_eq!(
+            (s.settings[1].generations, &s.settings[1].marks),
+            (12, &vec![6, 12])
+        );
+        // Its own length without marks keeps only its last generation.
+        let s = parse(&GOOD.replace("[setting.b]", "[setting.b]\ngenerations = 12")).unwrap();
+        assert_eq!(s.settings[1].marks, vec![12]);
+        for (text, key) in [
+            ("generations = 12\nmarks = [13]", "setting.b.marks"),
+            ("generations = 0", "setting.b.generations"),
+        ] {
+            let e = format!(
+                "{:#}",
+                parse(&GOOD.replace("[setting.b]", &format!("[setting.b]\n{text}"))).unwrap_err()
+            );
+            assert!(e.contains(key), "{key}: {e}");
+        }
+    }
+
+    #[test]
+    fn the_run_furthest_behind_by_share_goes_next() {
+        // Equal lengths: the lowest generation, the first of equals.
+        assert_eq!(furthest_behind(&[(3, 4), (2, 4), (2, 4)]), Some(1));
+        // 2 of 4 is ahead of 3 of 12: by share, not by generation.
+        assert_eq!(furthest_behind(&[(2, 4), (3, 12)]), Some(1));
+        assert_eq!(furthest_behind(&[(2, 4), (6, 12)]), Some(0));
+        assert_eq!(furthest_behind(&[(4, 4), (12, 12)]), None);
     }
 
     #[test]

@@ -88,7 +88,7 @@ pub fn report(sweep: &Sweep, out: &Path) -> Result<(String, Vec<MarkResult>)> {
     let planned = sweep.planned(out);
     let mut results = Vec::new();
     for setting in &sweep.settings {
-        for &generation in &sweep.marks {
+        for &generation in &setting.marks {
             let mut seeds = Vec::new();
             for p in planned.iter().filter(|p| p.setting.name == setting.name) {
                 let ckpt = mark_checkpoint(&p.dir, generation);
@@ -102,7 +102,7 @@ pub fn report(sweep: &Sweep, out: &Path) -> Result<(String, Vec<MarkResult>)> {
                     score: v["score"].as_f64().unwrap_or(f64::NAN),
                     score_best: v["score_best"].as_f64(),
                     falls: v["terminated"].as_u64().unwrap_or(0),
-                    mujoco: mujoco_score(&p.dir, generation)?,
+                    mujoco: mujoco_score(sweep, &p.dir, generation, &v)?,
                 });
             }
             results.push(MarkResult {
@@ -118,14 +118,32 @@ pub fn report(sweep: &Sweep, out: &Path) -> Result<(String, Vec<MarkResult>)> {
     Ok((text, results))
 }
 
-/// MuJoCo's score of a mark's episodes, where the run folder holds one.
-fn mujoco_score(dir: &Path, generation: u64) -> Result<Option<f64>> {
+/// MuJoCo's score of a mark's episodes, where the run folder holds one made
+/// by the sweep's protocol of the checkpoint that shes evaluated (`eval`,
+/// its cached evaluation); a stale one is left out, with a warning.
+fn mujoco_score(
+    sweep: &Sweep,
+    dir: &Path,
+    generation: u64,
+    eval: &serde_json::Value,
+) -> Result<Option<f64>> {
     let path = dir.join(format!("mujoco-gen-{generation:06}.json"));
     if !path.exists() {
         return Ok(None);
     }
     let v: serde_json::Value = serde_json::from_str(&crate::fsutil::read_text(&path)?)
         .with_context(|| format!("{} is not JSON", path.display()))?;
+    let current = v["checkpoint_hash"] == eval["checkpoint_hash"]
+        && v["eval_episodes"] == sweep.eval_episodes
+        && v["eval_seed"] == sweep.eval_seed;
+    if !current {
+        eprintln!(
+            "warning: {} is not of this checkpoint or this sweep's protocol: left out of the \
+             MuJoCo column (run tools/sweep_mujoco.py again)",
+            path.display()
+        );
+        return Ok(None);
+    }
     let score = v["score_best"].as_f64().or(v["score"].as_f64());
     match score {
         Some(s) => Ok(Some(s)),
