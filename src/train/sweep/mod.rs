@@ -434,21 +434,43 @@ fn open_existing(sweep: &Sweep, p: &Planned, cancel: &Arc<AtomicBool>) -> Result
 }
 
 /// One progress display for the whole sweep: a bar on a terminal, a line
-/// per generation otherwise, nothing if quiet.
+/// per generation otherwise, nothing if quiet. Its share done and ETA
+/// count planned env steps (policies × episodes × episode steps a
+/// generation), so settings of different costs weigh what they cost.
 struct SweepProgress {
     bar: Option<indicatif::ProgressBar>,
     plain: bool,
     name: String,
+    /// Planned env steps: the sweep's, those done, those done this session
+    /// and since when.
     total: u64,
     done: u64,
-    /// Generations trained this session, and since when.
     session: (u64, Instant),
+}
+
+/// A run's planned env steps a generation (fewer where episodes end early).
+fn planned_steps(config: &TrainConfig) -> u64 {
+    (config.policies as u64)
+        .saturating_mul(config.episodes as u64)
+        .saturating_mul(config.episode_steps)
 }
 
 impl SweepProgress {
     fn new(sweep: &Sweep, planned: &[Planned], runs: &[Run], quiet: bool) -> SweepProgress {
-        let total: u64 = planned.iter().map(|p| p.setting.generations).sum();
+        let steps = |p: &Planned, generations: u64| {
+            generations.saturating_mul(planned_steps(&p.setting.config))
+        };
+        let total: u64 = planned
+            .iter()
+            .map(|p| steps(p, p.setting.generations))
+            .sum();
         let done: u64 = runs
+            .iter()
+            .zip(planned)
+            .map(|(r, p)| steps(p, r.generation().min(p.setting.generations)))
+            .sum();
+        let generations: u64 = planned.iter().map(|p| p.setting.generations).sum();
+        let generations_done: u64 = runs
             .iter()
             .zip(planned)
             .map(|(r, p)| r.generation().min(p.setting.generations))
@@ -471,8 +493,8 @@ impl SweepProgress {
                 runs.len(),
                 sweep.settings.len(),
                 sweep.seeds.len(),
-                done,
-                total,
+                generations_done,
+                generations,
                 lengths.join("; ")
             );
         }
@@ -505,9 +527,10 @@ impl SweepProgress {
     }
 
     fn done(&mut self, p: &Planned, run: &Run) {
-        self.done += 1;
-        self.session.0 += 1;
-        let per = self.session.1.elapsed().as_secs_f64() / self.session.0 as f64;
+        let steps = planned_steps(&p.setting.config);
+        self.done = (self.done + steps).min(self.total);
+        self.session.0 += steps;
+        let per = self.session.1.elapsed().as_secs_f64() / self.session.0.max(1) as f64;
         let eta = per * (self.total - self.done) as f64;
         let what = format!(
             "{} gen {} ({:.1} M env steps)",
