@@ -234,3 +234,32 @@ fn a_blow_up_is_reported() {
         Err(PhysicsError::Diverged { .. }) | Err(PhysicsError::NonFinite { .. })
     ));
 }
+
+/// The patched Rapier's fixed-size Cholesky solve (patch 0007, every
+/// contact row's M⁻¹Jᵀ) gives nalgebra's bits, at every size it takes and
+/// past it.
+#[test]
+fn the_small_cholesky_solve_has_nalgebras_bits() {
+    use rapier3d::dynamics::AugmentedMassFactorization;
+    use rapier3d::na::{Cholesky, DMatrix, DVector};
+    let mut x = 12_345u32;
+    let mut next = move || {
+        x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+        (x >> 8) as f32 / (1u32 << 24) as f32 - 0.5
+    };
+    for n in 1..=28 {
+        for _ in 0..25 {
+            let a = DMatrix::<f32>::from_fn(n, n, |_, _| next());
+            let m = &a * a.transpose() + DMatrix::identity(n, n) * 0.1;
+            let chol = Cholesky::new(m).expect("positive definite");
+            let rhs = DVector::<f32>::from_fn(n, |_, _| next() * 40.0);
+            let mut want = rhs.clone();
+            chol.solve_mut(&mut want);
+            let factor = AugmentedMassFactorization::Cholesky(chol);
+            let mut got = rhs.clone();
+            assert!(factor.solve_mut(&mut got));
+            let bits = |v: &DVector<f32>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want), "n = {n}");
+        }
+    }
+}
