@@ -259,15 +259,22 @@ impl Setting {
                 .set_value(&k, v)
                 .map_err(|e| anyhow::anyhow!("{file}: {key}.set: {e}"))?;
         }
-        config
+        let resolved = config
             .resolve()
             .map_err(|e| anyhow::anyhow!("{file}: {key}: {e}"))?;
-        // The scene is read now, so that a bad one stops the sweep before
+        // The scene is read now, and the primitive to start from fitted to
+        // the setting's hierarchy, so that a bad one stops the sweep before
         // any run folder is made.
         let (text, scene_file) = crate::env::scenes::text(&config.scene)
             .with_context(|| format!("{file}: {key}: scene"))?;
-        crate::env::scenes::parse(&text, &scene_file)
+        let scene = crate::env::scenes::parse(&text, &scene_file)
             .with_context(|| format!("{file}: {key}: scene"))?;
+        if let Some(path) = &resolved.init_primitive {
+            let world = resolved.scenario(scene, RobotFiles::ant().model()?);
+            let learner = super::learner::build(&resolved, &world)?;
+            super::with_primitive_from(learner.as_ref(), learner.initial_state(), Path::new(path))
+                .with_context(|| format!("{file}: {key}"))?;
+        }
         Ok(Setting {
             name,
             config,
@@ -624,6 +631,10 @@ config = "../paper/ses-gather.toml"
             ),
             (GOOD.replace("policies = 8", "policies = 6"), "policies"),
             (GOOD.replace("ses-gather", "missing"), "setting.b.config"),
+            (
+                GOOD.replace("policies = 8", "policies = 8, init_primitive = \"no.ckpt\""),
+                "init_primitive",
+            ),
             (
                 GOOD.replace("[setting.a]", "[setting.\"a/b\"]"),
                 "setting.a/b",
