@@ -349,4 +349,15 @@ fn a_run_whose_config_is_not_the_sweeps_is_refused_and_nothing_is_written() {
     let e = sweep(&["run"], &dir.join("bad.toml"), &dir.join("never"));
     assert!(String::from_utf8_lossy(&e.stderr).contains("seeds"));
     assert!(!dir.join("never").exists());
+    // A primitive to start from that does not load stops the sweep before
+    // any run is made.
+    let seeded = sweep_file(&dir, 1, "[]", ", init_primitive = \"no-such.ckpt\"");
+    let e = sweep(&["run", "--quiet"], &seeded, &dir.join("never"));
+    let stderr = String::from_utf8_lossy(&e.stderr);
+    assert!(!e.status.success());
+    assert!(
+        stderr.contains("setting.gather") && stderr.contains("no-such.ckpt"),
+        "{stderr}"
+    );
+    assert!(!dir.join("never").exists());
 }

@@ -134,7 +134,9 @@ impl Planned<'_> {
 
 impl Sweep {
     /// Reads and checks the sweep file at `path`: unknown keys, no settings,
-    /// an empty or repeated seed list, a mark of 0 or above `generations`, a
+    /// an empty or repeated seed list, a mark of 0 or above `generations`
+    /// (the sweep's, or a setting's own with its own `marks`; a setting's
+    /// own `generations` without its own `marks` keeps only its last), a
     /// setting whose config file does not parse or whose values are bad:
     /// each an error naming the file and the key.
     pub fn load(path: &Path) -> Result<Sweep> {
@@ -259,22 +261,15 @@ impl Setting {
                 .set_value(&k, v)
                 .map_err(|e| anyhow::anyhow!("{file}: {key}.set: {e}"))?;
         }
-        let resolved = config
+        config
             .resolve()
             .map_err(|e| anyhow::anyhow!("{file}: {key}: {e}"))?;
-        // The scene is read now, and the primitive to start from fitted to
-        // the setting's hierarchy, so that a bad one stops the sweep before
+        // The scene is read now, so that a bad one stops the sweep before
         // any run folder is made.
         let (text, scene_file) = crate::env::scenes::text(&config.scene)
             .with_context(|| format!("{file}: {key}: scene"))?;
-        let scene = crate::env::scenes::parse(&text, &scene_file)
+        crate::env::scenes::parse(&text, &scene_file)
             .with_context(|| format!("{file}: {key}: scene"))?;
-        if let Some(path) = &resolved.init_primitive {
-            let world = resolved.scenario(scene, RobotFiles::ant().model()?);
-            let learner = super::learner::build(&resolved, &world)?;
-            super::with_primitive_from(learner.as_ref(), learner.initial_state(), Path::new(path))
-                .with_context(|| format!("{file}: {key}"))?;
-        }
         Ok(Setting {
             name,
             config,
@@ -335,7 +330,11 @@ pub fn run(
     let planned = sweep.planned(out);
     let mut runs: Vec<Option<Run>> = Vec::new();
     for p in &planned {
-        runs.push(open_existing(sweep, p, &cancel)?);
+        let run = open_existing(sweep, p, &cancel)?;
+        if run.is_none() {
+            check_seed(sweep, p)?;
+        }
+        runs.push(run);
     }
     // Every check has passed: only now is anything written.
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
@@ -408,6 +407,25 @@ fn furthest_behind(reached: &[(u64, u64)]) -> Option<usize> {
         })
 }
 
+/// For a run still to be made: its setting's `init_primitive` loads and fits
+/// its hierarchy (what `Run::create` checks, here before any run of the
+/// sweep is written; a run once made has the seeded start in its
+/// checkpoints and needs the file no more).
+fn check_seed(sweep: &Sweep, p: &Planned) -> Result<()> {
+    let Some(path) = &p.setting.config.init_primitive else {
+        return Ok(());
+    };
+    let context = || format!("{}: setting.{}", sweep.file.display(), p.setting.name);
+    let resolved = p.config().resolve().with_context(context)?;
+    let (text, scene_file) = crate::env::scenes::text(&p.setting.config.scene)?;
+    let scene = crate::env::scenes::parse(&text, &scene_file)?;
+    let world = resolved.scenario(scene, RobotFiles::ant().model()?);
+    let learner = super::learner::build(&resolved, &world).with_context(context)?;
+    super::with_primitive_from(learner.as_ref(), learner.initial_state(), Path::new(path))
+        .with_context(context)?;
+    Ok(())
+}
+
 /// The run `p` if its folder holds one (checked against the sweep), else
 /// `None` (to be created).
 fn open_existing(sweep: &Sweep, p: &Planned, cancel: &Arc<AtomicBool>) -> Result<Option<Run>> {
@@ -467,15 +485,15 @@ impl SweepProgress {
         let steps = |p: &Planned, generations: u64| {
             generations.saturating_mul(planned_steps(&p.setting.config))
         };
-        let total: u64 = planned
+        let total = planned
             .iter()
             .map(|p| steps(p, p.setting.generations))
-            .sum();
-        let done: u64 = runs
+            .fold(0, u64::saturating_add);
+        let done = runs
             .iter()
             .zip(planned)
             .map(|(r, p)| steps(p, r.generation().min(p.setting.generations)))
-            .sum();
+            .fold(0, u64::saturating_add);
         let generations: u64 = planned.iter().map(|p| p.setting.generations).sum();
         let generations_done: u64 = runs
             .iter()
@@ -535,8 +553,8 @@ impl SweepProgress {
 
     fn done(&mut self, p: &Planned, run: &Run) {
         let steps = planned_steps(&p.setting.config);
-        self.done = (self.done + steps).min(self.total);
-        self.session.0 += steps;
+        self.done = self.done.saturating_add(steps).min(self.total);
+        self.session.0 = self.session.0.saturating_add(steps);
         let per = self.session.1.elapsed().as_secs_f64() / self.session.0.max(1) as f64;
         let eta = per * (self.total - self.done) as f64;
         let what = format!(
@@ -631,10 +649,6 @@ config = "../paper/ses-gather.toml"
             ),
             (GOOD.replace("policies = 8", "policies = 6"), "policies"),
             (GOOD.replace("ses-gather", "missing"), "setting.b.config"),
-            (
-                GOOD.replace("policies = 8", "policies = 8, init_primitive = \"no.ckpt\""),
-                "init_primitive",
-            ),
             (
                 GOOD.replace("[setting.a]", "[setting.\"a/b\"]"),
                 "setting.a/b",
