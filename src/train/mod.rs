@@ -29,6 +29,7 @@ pub mod config;
 pub mod export;
 pub mod flat;
 pub mod learner;
+pub mod new_run;
 pub mod plot;
 pub mod provenance;
 pub mod session;
@@ -47,6 +48,7 @@ use serde::Serialize;
 
 pub use config::{MethodKind, MethodSettings, Resolved, Schedule, ShesSettings, TrainConfig};
 pub use learner::{EvalReport, GenerationMetrics, Learner};
+pub use new_run::NewRun;
 pub use trained::Trained;
 
 use crate::env::Scenario;
@@ -159,95 +161,16 @@ pub fn run_robot(dir: &Path, given: Option<&RobotFiles>) -> Result<RobotFiles> {
     Ok(recorded)
 }
 
-/// `state` with its primitive (the flat policy of a flat run; parameters
-/// and observation statistics, Adam starts afresh) taken from the
-/// checkpoint at `path`: a flat ES run's policy (a Flagrun walker) or a
-/// SHES run's primitive.
-fn with_primitive_from(
-    learner: &dyn Learner,
-    mut state: Vec<EsState>,
-    path: &Path,
-) -> Result<Vec<EsState>> {
-    let primitive = learner.primitive();
-    let states = checkpoint::load(path)
-        .with_context(|| format!("init_primitive: cannot load {}", path.display()))?
-        .states;
-    let Some(source) = (match states.len() {
-        1 => states.into_iter().next(),
-        2 => states.into_iter().nth(1),
-        _ => None,
-    }) else {
-        bail!("{}: neither an ES nor a SHES checkpoint", path.display());
-    };
-    let have = (source.theta.len(), source.obs.dim());
-    let want = learner.shapes()[primitive];
-    if have != want {
-        bail!(
-            "{}: its primitive has (parameters, inputs) {have:?}, this run's primitive {want:?} \
-             (hidden, primitive_obs and the scene must give the same shape)",
-            path.display()
-        );
-    }
-    state[primitive].theta = source.theta;
-    state[primitive].obs = source.obs;
-    Ok(state)
-}
-
 impl Run {
-    /// A new run in `dir` (created; must not hold a run already).
+    /// A new run in `dir` (created; must not hold a run already): nothing
+    /// is written unless every check passes.
     pub fn create(
         dir: &Path,
         config: TrainConfig,
         robot: &RobotFiles,
         cancel: Arc<AtomicBool>,
     ) -> Result<Run> {
-        let resolved = config.resolve()?;
-        if dir.join("config.toml").exists() {
-            bail!(
-                "{} already holds a run: resume it with --resume, or choose another --out",
-                dir.display()
-            );
-        }
-        let (text, file) = crate::env::scenes::text(&config.scene)?;
-        let scene = crate::env::scenes::parse(&text, &file)?;
-        let world = resolved.scenario(scene, robot.model()?);
-        let learner = learner::build(&resolved, &world)?;
-        let mut state = learner.initial_state();
-        if let Some(path) = &resolved.init_primitive {
-            state = with_primitive_from(learner.as_ref(), state, Path::new(path))?;
-        }
-        let bits = bits::current()?;
-        // Every check has passed: only now is anything written.
-        std::fs::create_dir_all(dir.join("checkpoints"))
-            .with_context(|| format!("cannot create {}", dir.display()))?;
-        crate::fsutil::write_atomically(&dir.join("scene.toml"), text.as_bytes())?;
-        crate::fsutil::write_atomically(&dir.join("robot.urdf"), robot.urdf.as_bytes())?;
-        crate::fsutil::write_atomically(&dir.join("robot.toml"), robot.params.as_bytes())?;
-        crate::fsutil::write_atomically(&dir.join("config.toml"), config.to_toml().as_bytes())?;
-        Provenance::new(bits).write(dir)?;
-        let run = Run {
-            dir: dir.to_path_buf(),
-            config,
-            resolved,
-            world,
-            learner,
-            state,
-            cancel,
-            writes: true,
-            scene_text: text,
-            robot: robot.clone(),
-            bits,
-            notice: None,
-            bits_switch: None,
-            pending_provenance: Default::default(),
-            marks: None,
-            last_generation: None,
-        };
-        if run.resolved.init_primitive.is_some() {
-            // The seeded start, so that resuming never needs the seed file.
-            run.checkpoint()?;
-        }
-        Ok(run)
+        NewRun::prepare(config, robot)?.write(dir, cancel)
     }
 
     /// The run in `dir`, at its latest checkpoint (or its start if it has

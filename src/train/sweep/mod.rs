@@ -40,7 +40,7 @@ mod report;
 
 pub use report::{MarkResult, SeedResult, eval_file, mark_checkpoint, mean_stderr, report};
 
-use super::{NewBits, Outcome, Run, TrainConfig};
+use super::{NewBits, NewRun, Outcome, Run, TrainConfig};
 use crate::es::{NoiseTable, Threads};
 use crate::sim::robot::RobotFiles;
 
@@ -328,13 +328,15 @@ pub fn run(
 ) -> Result<SweepOutcome> {
     let started = Instant::now();
     let planned = sweep.planned(out);
-    let mut runs: Vec<Option<Run>> = Vec::new();
+    let mut runs = Vec::new();
     for p in &planned {
-        let run = open_existing(sweep, p, &cancel)?;
-        if run.is_none() {
-            check_seed(sweep, p)?;
-        }
-        runs.push(run);
+        let setting = || format!("{}: setting.{}", sweep.file.display(), p.setting.name);
+        runs.push(match open_existing(sweep, p, &cancel)? {
+            Some(run) => Slot::Opened(run),
+            None => Slot::ToWrite(
+                NewRun::prepare(p.config(), &RobotFiles::ant()).with_context(setting)?,
+            ),
+        });
     }
     // Every check has passed: only now is anything written.
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
@@ -346,8 +348,8 @@ pub fn run(
         .into_iter()
         .zip(&planned)
         .map(|(run, p)| match run {
-            Some(run) => Ok(run),
-            None => Run::create(&p.dir, p.config(), &RobotFiles::ant(), cancel.clone()),
+            Slot::Opened(run) => Ok(run),
+            Slot::ToWrite(new) => new.write(&p.dir, cancel.clone()),
         })
         .collect::<Result<_>>()?;
     for (run, p) in runs.iter_mut().zip(&planned) {
@@ -407,23 +409,11 @@ fn furthest_behind(reached: &[(u64, u64)]) -> Option<usize> {
         })
 }
 
-/// For a run still to be made: its setting's `init_primitive` loads and fits
-/// its hierarchy (what `Run::create` checks, here before any run of the
-/// sweep is written; a run once made has the seeded start in its
-/// checkpoints and needs the file no more).
-fn check_seed(sweep: &Sweep, p: &Planned) -> Result<()> {
-    let Some(path) = &p.setting.config.init_primitive else {
-        return Ok(());
-    };
-    let context = || format!("{}: setting.{}", sweep.file.display(), p.setting.name);
-    let resolved = p.config().resolve().with_context(context)?;
-    let (text, scene_file) = crate::env::scenes::text(&p.setting.config.scene)?;
-    let scene = crate::env::scenes::parse(&text, &scene_file)?;
-    let world = resolved.scenario(scene, RobotFiles::ant().model()?);
-    let learner = super::learner::build(&resolved, &world).with_context(context)?;
-    super::with_primitive_from(learner.as_ref(), learner.initial_state(), Path::new(path))
-        .with_context(context)?;
-    Ok(())
+/// A planned run before training: opened from its folder, or checked and
+/// built, to be written once every run has passed its checks.
+enum Slot {
+    Opened(Run),
+    ToWrite(NewRun),
 }
 
 /// The run `p` if its folder holds one (checked against the sweep), else
