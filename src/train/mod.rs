@@ -170,6 +170,8 @@ impl Run {
         robot: &RobotFiles,
         cancel: Arc<AtomicBool>,
     ) -> Result<Run> {
+        // Before the build: the folder is the cheaper check.
+        new_run::check_free(dir)?;
         NewRun::prepare(config, robot)?.write(dir, cancel)
     }
 

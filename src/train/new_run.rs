@@ -48,9 +48,9 @@ fn with_primitive_from(
     Ok(state)
 }
 
-/// A run checked and built, not yet written: every check a new run needs,
-/// so that a caller making several (a sweep) can check all of them before it
-/// writes any.
+/// A run checked and built, not yet written: every check a new run needs
+/// but that of its folder, so that a caller making several (a sweep) can
+/// check all of them before it writes any.
 pub struct NewRun {
     config: TrainConfig,
     resolved: Resolved,
@@ -89,12 +89,7 @@ impl NewRun {
 
     /// Writes the run into `dir` (created; must not hold a run already).
     pub fn write(self, dir: &Path, cancel: Arc<AtomicBool>) -> Result<Run> {
-        if dir.join("config.toml").exists() {
-            bail!(
-                "{} already holds a run: resume it with --resume, or choose another --out",
-                dir.display()
-            );
-        }
+        check_free(dir)?;
         let NewRun {
             config,
             resolved,
@@ -136,4 +131,15 @@ impl NewRun {
         }
         Ok(run)
     }
+}
+
+/// An error if `dir` holds a run already.
+pub(super) fn check_free(dir: &Path) -> Result<()> {
+    if dir.join("config.toml").exists() {
+        bail!(
+            "{} already holds a run: resume it with --resume, or choose another --out",
+            dir.display()
+        );
+    }
+    Ok(())
 }
