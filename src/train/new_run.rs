@@ -90,35 +90,27 @@ impl NewRun {
     /// Writes the run into `dir` (created; must not hold a run already).
     pub fn write(self, dir: &Path, cancel: Arc<AtomicBool>) -> Result<Run> {
         check_free(dir)?;
-        let NewRun {
-            config,
-            resolved,
-            scene_text,
-            world,
-            learner,
-            state,
-            robot,
-            bits,
-        } = self;
+        let write =
+            |name: &str, bytes: &[u8]| crate::fsutil::write_atomically(&dir.join(name), bytes);
         std::fs::create_dir_all(dir.join("checkpoints"))
             .with_context(|| format!("cannot create {}", dir.display()))?;
-        crate::fsutil::write_atomically(&dir.join("scene.toml"), scene_text.as_bytes())?;
-        crate::fsutil::write_atomically(&dir.join("robot.urdf"), robot.urdf.as_bytes())?;
-        crate::fsutil::write_atomically(&dir.join("robot.toml"), robot.params.as_bytes())?;
-        crate::fsutil::write_atomically(&dir.join("config.toml"), config.to_toml().as_bytes())?;
-        Provenance::new(bits).write(dir)?;
+        write("scene.toml", self.scene_text.as_bytes())?;
+        write("robot.urdf", self.robot.urdf.as_bytes())?;
+        write("robot.toml", self.robot.params.as_bytes())?;
+        write("config.toml", self.config.to_toml().as_bytes())?;
+        Provenance::new(self.bits).write(dir)?;
         let run = Run {
             dir: dir.to_path_buf(),
-            config,
-            resolved,
-            world,
-            learner,
-            state,
+            config: self.config,
+            resolved: self.resolved,
+            world: self.world,
+            learner: self.learner,
+            state: self.state,
             cancel,
             writes: true,
-            scene_text,
-            robot,
-            bits,
+            scene_text: self.scene_text,
+            robot: self.robot,
+            bits: self.bits,
             notice: None,
             bits_switch: None,
             pending_provenance: Default::default(),
