@@ -4,8 +4,9 @@
 //!
 //!     cargo bench --bench physics
 
-use shes::app::bench::{random_controls, time_per_call};
+use shes::app::bench::time_per_call;
 use shes::sim::physics::{Base, PhysicsConfig, World};
+use shes::sim::reference::random_controls;
 use shes::sim::robot::RobotModel;
 
 fn main() {

@@ -85,7 +85,7 @@ fn allocations_per_step(
 fn rapier_allocations_per_step() -> f64 {
     use shes::sim::physics::{Base, PhysicsConfig, World};
     let model = RobotModel::ant().unwrap();
-    let controls = shes::app::bench::random_controls(&model, 400, 3);
+    let controls = shes::sim::reference::random_controls(&model, 400, 3);
     let mut world = World::new(&model, &PhysicsConfig::default(), Base::Free);
     let mut counted = 0;
     for (k, c) in controls.iter().enumerate() {

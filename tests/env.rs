@@ -236,7 +236,7 @@ fn episodes_are_deterministic() {
     let run = |scene: &str| {
         let scene = shes::env::scenes::load(scene).unwrap();
         let mut env = Scenario::new(scene.clone(), ant()).env(Mode::Training);
-        let controls = shes::app::bench::random_controls(&ant(), 50, 9);
+        let controls = shes::sim::reference::random_controls(&ant(), 50, 9);
         let mut h = shes::hash::Fnv1a::new();
         env.reset(77);
         for c in &controls {

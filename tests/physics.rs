@@ -1,27 +1,12 @@
 //! Behaviour of the Rapier world that needs no reference simulator: free
 //! fall against the closed form, determinism, and bad input.
 
-use shes::app::bench::random_controls;
 use shes::sim::physics::{Base, PhysicsConfig, PhysicsError, World};
+use shes::sim::reference::{self, random_controls, standing};
 use shes::sim::robot::RobotModel;
 
 fn ant() -> RobotModel {
     RobotModel::ant().expect("built-in ant")
-}
-
-/// Standing pose with the ankles inside their limits (as tests/data/start_qpos.txt).
-fn standing(model: &RobotModel, z: f64) -> Vec<f64> {
-    let mut q = model.reference_qpos();
-    q[2] = z;
-    for (name, angle) in [
-        ("ankle_1", 0.8726646),
-        ("ankle_2", -0.8726646),
-        ("ankle_3", -0.8726646),
-        ("ankle_4", 0.8726646),
-    ] {
-        q[7 + model.hinge_index(name).expect("ankle")] = angle;
-    }
-    q
 }
 
 #[test]
@@ -69,15 +54,7 @@ fn free_fall_follows_the_closed_form() {
 }
 
 fn run_random(model: &RobotModel, steps: usize) -> (u64, Vec<f64>) {
-    let config = PhysicsConfig::default();
-    let mut world = World::new(model, &config, Base::Free);
-    world
-        .set_state(&standing(model, 0.55), &vec![0.0; model.nv()])
-        .unwrap();
-    for c in random_controls(model, steps, 7) {
-        world.step(&c).unwrap();
-    }
-    let s = world.state();
+    let s = reference::trajectory(model, &PhysicsConfig::default(), steps).unwrap();
     (s.bits_hash(), s.qpos)
 }
 
@@ -94,20 +71,21 @@ fn same_inputs_give_bit_identical_states() {
     );
 }
 
-/// Pins the exact bits of a 200-step random-control trajectory, so a change
-/// of platform, dependency or code path that alters the physics shows here.
+/// Pins the exact bits of the reference trajectory (200 random-control
+/// steps), so a change of platform, dependency or code path that alters the
+/// physics shows here. The bits fingerprint hashes the same trajectory.
 /// Regenerate only for an intended physics change (the failure prints the
 /// new value), and say so in the commit.
 #[test]
 fn trajectory_matches_golden_hash() {
-    let (hash, _) = run_random(&ant(), 200);
+    let (hash, _) = run_random(&ant(), reference::STEPS);
     assert_eq!(
         hash, GOLDEN_RANDOM_200,
         "physics bits changed: new hash {hash:#018x}"
     );
 }
 
-const GOLDEN_RANDOM_200: u64 = 0xce8d_40e8_3ed3_ba73;
+const GOLDEN_RANDOM_200: u64 = 0xca77_794f_7380_c614;
 
 #[test]
 fn robot_stays_on_the_floor_under_random_controls() {

@@ -765,22 +765,22 @@ fn file_hash(path: &Path) -> u64 {
 fn checkpoints_match_golden_hashes() {
     let dir = temp_dir("golden");
     let cases: [(&str, &[&str], u64); 5] = [
-        ("shes-maze", &["--scene", "maze"], 0xa787_7fb9_b899_56a3),
-        ("shes-gather", &["--scene", "gather"], 0x6701_2a1a_8a93_040e),
+        ("shes-maze", &["--scene", "maze"], 0xc506_f811_f5a4_5ead),
+        ("shes-gather", &["--scene", "gather"], 0x656d_f718_d0e1_e650),
         (
             "shes-gather-onehot",
             &["--scene", "gather", "--set", "controller=\"onehot\""],
-            0x78b7_5d23_f54a_7820,
+            0x764a_50ff_37e9_460a,
         ),
         (
             "es-maze",
             &["--scene", "maze", "--method", "es"],
-            0x39a5_409c_ac76_4657,
+            0xb3e6_9469_4049_72ff,
         ),
         (
             "es-flagrun",
             &["--scene", "flagrun", "--method", "es"],
-            0x2ce0_2aa7_060c_949e,
+            0xd1c7_782d_b414_b671,
         ),
     ];
     let mut moved = Vec::new();

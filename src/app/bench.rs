@@ -7,10 +7,10 @@
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 use serde::Serialize;
 
 use crate::sim::physics::{Base, PhysicsConfig, World};
+use crate::sim::reference::random_controls;
 use crate::sim::robot::RobotModel;
 
 /// Result of `shes bench physics`.
@@ -35,21 +35,6 @@ pub struct PhysicsBench {
     /// which drifts over seconds, weighs on both sides alike.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ratio_to_mujoco: Option<f64>,
-}
-
-/// The control sequence of the physics bench: uniform in each actuator's
-/// range, from a fixed seed, a new episode every `episode` steps.
-pub fn random_controls(model: &RobotModel, steps: usize, seed: u64) -> Vec<Vec<f64>> {
-    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-    (0..steps)
-        .map(|_| {
-            model
-                .actuators
-                .iter()
-                .map(|a| rng.random_range(a.ctrl_range[0]..a.ctrl_range[1]))
-                .collect()
-        })
-        .collect()
 }
 
 /// Env steps per second of `steps` random-control steps, episodes of 500

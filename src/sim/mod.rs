@@ -7,11 +7,14 @@
 //! - [`scene`]: the Ant Maze, Ant Gather and Flagrun layouts, as data;
 //! - [`sensors`]: the Gather food and poison range sensors;
 //! - [`randomize`]: domain randomisation, each training episode's physics
-//!   drawn around the nominal one.
+//!   drawn around the nominal one;
+//! - [`reference`]: the reference trajectory that golden tests and the bits
+//!   fingerprint hash.
 
 pub mod floor_contacts;
 pub mod physics;
 pub mod randomize;
+pub mod reference;
 pub mod robot;
 pub mod scene;
 pub mod sensors;

@@ -4,8 +4,10 @@
 //! another compiler's floating point) makes every older checkpoint a
 //! different experiment, with no version bumped by hand. So each process
 //! hashes a short fixed computation through the same code training runs:
-//! a Gather episode of the built-in Ant under fixed torques (Rapier's floor
-//! contacts, joints and limits, the range sensors, the object placement),
+//! the physics' reference trajectory ([`crate::sim::reference`], whose bits
+//! `tests/physics.rs` pins with a golden hash), a Gather episode of the
+//! built-in Ant under fixed torques (Rapier's floor contacts, joints and
+//! limits, the range sensors, the object placement),
 //! the contact manifolds of capsules and a ball against a wall block and
 //! the floor at fixed poses (the narrow phase the episode does not reach),
 //! a small network's forward pass on its last observation, and a slice of
@@ -67,8 +69,12 @@ pub fn compute() -> Fingerprint {
 /// The fixed computation's hash, its episode on `physics`.
 fn fingerprint_on(physics: PhysicsConfig) -> Fingerprint {
     let mut h = Fnv1a::new();
+    let ant = RobotModel::ant().expect("the built-in Ant loads");
+    let reference = crate::sim::reference::trajectory(&ant, &physics, crate::sim::reference::STEPS)
+        .expect("the reference trajectory steps");
+    h.f64s(&reference.qpos).f64s(&reference.qvel);
     let scene = crate::env::scenes::load("gather").expect("the built-in gather scene parses");
-    let model = RobotModel::ant().expect("the built-in Ant loads");
+    let model = ant;
     let n = model.actuators.len();
     let world = Scenario {
         physics,
