@@ -765,22 +765,22 @@ fn file_hash(path: &Path) -> u64 {
 fn checkpoints_match_golden_hashes() {
     let dir = temp_dir("golden");
     let cases: [(&str, &[&str], u64); 5] = [
-        ("shes-maze", &["--scene", "maze"], 0xc506_f811_f5a4_5ead),
-        ("shes-gather", &["--scene", "gather"], 0x656d_f718_d0e1_e650),
+        ("shes-maze", &["--scene", "maze"], 0x107f_21d4_a78c_de9e),
+        ("shes-gather", &["--scene", "gather"], 0x4e1d_c026_0d4d_c4a0),
         (
             "shes-gather-onehot",
             &["--scene", "gather", "--set", "controller=\"onehot\""],
-            0x764a_50ff_37e9_460a,
+            0x28dc_cc93_d1a8_616b,
         ),
         (
             "es-maze",
             &["--scene", "maze", "--method", "es"],
-            0xb3e6_9469_4049_72ff,
+            0xa5d0_7ac4_a0d9_ac71,
         ),
         (
             "es-flagrun",
             &["--scene", "flagrun", "--method", "es"],
-            0xd1c7_782d_b414_b671,
+            0xe967_1f82_2475_9450,
         ),
     ];
     let mut moved = Vec::new();

@@ -5,8 +5,9 @@
 //! fingerprint (`train::bits`) hashes the same trajectory, so a change of
 //! physics that moves the golden hash also moves every new run's
 //! fingerprint. (A Gather episode under slowly flipping torques alone
-//! missed one: rapier3d patch 0009 reorders contact pairs as feet leave
-//! the floor and land.)
+//! missed one: a floor bounded by its plane in the broad phase, which
+//! reorders contact pairs as feet leave the floor and land;
+//! `patches/dropped/`.)
 
 use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 
