@@ -1,7 +1,8 @@
 //! `shes sweep`: a tiny sweep runs to the end with its marks kept, one
 //! stopped by SIGINT and run again writes the same checkpoints as one run
 //! straight, the report's numbers are `shes eval --json`'s, and a run whose
-//! config is not the sweep's is refused with nothing written.
+//! config is not the sweep's is refused with nothing written, as is one
+//! trained on other bits unless `--accept-new-bits` is given.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -360,4 +361,46 @@ fn a_run_whose_config_is_not_the_sweeps_is_refused_and_nothing_is_written() {
         "{stderr}"
     );
     assert!(!dir.join("never").exists());
+}
+
+/// A sweep whose runs were trained on other bits is refused, naming both
+/// fingerprints, with nothing changed; `--accept-new-bits` goes on, and
+/// each run records the switch.
+#[test]
+fn runs_trained_on_other_bits_are_refused_unless_accepted() {
+    let dir = temp_dir("bits");
+    let out = dir.join("out");
+    let (old, new) = ("00000000000000aa", "00000000000000bb");
+    let on_bits = |bits: &str, generations: u64, extra: &[&str]| {
+        shes()
+            .env("SHES_BITS_FINGERPRINT", bits)
+            .args(["sweep", "run", "--quiet"])
+            .args(extra)
+            .arg(sweep_file(&dir, generations, "[]", ""))
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap()
+    };
+    ok(on_bits(old, 1, &[]));
+    let snapshot = checkpoints(&out);
+    let e = on_bits(new, 2, &[]);
+    assert!(!e.status.success());
+    let stderr = String::from_utf8_lossy(&e.stderr);
+    assert!(
+        stderr.contains(old) && stderr.contains(new) && stderr.contains("--accept-new-bits"),
+        "{stderr}"
+    );
+    assert!(snapshot == checkpoints(&out));
+    assert_eq!(generations_done(&out), RUNS.len());
+
+    ok(on_bits(new, 2, &["--accept-new-bits"]));
+    assert_eq!(generations_done(&out), 2 * RUNS.len());
+    for run in RUNS {
+        let provenance = std::fs::read_to_string(out.join(run).join("provenance.toml")).unwrap();
+        assert!(
+            provenance.contains(old) && provenance.contains(new),
+            "{run}: {provenance}"
+        );
+    }
 }

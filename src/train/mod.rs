@@ -84,9 +84,10 @@ pub struct MetricsLine {
 }
 
 /// What a resume does when this build's bits differ from the run's.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum NewBits {
     /// An error naming both fingerprints.
+    #[default]
     Refuse,
     /// Go on, and record the switch (`train --accept-new-bits`).
     Accept,

@@ -9,6 +9,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::Result;
 
 use super::{Interrupted, pool, stop_on_signals};
+use crate::train::NewBits;
 use crate::train::sweep::{self, RunOptions, Sweep, SweepOutcome};
 
 #[derive(clap::Subcommand, Debug)]
@@ -44,6 +45,11 @@ pub struct RunArgs {
     /// No progress output.
     #[arg(long)]
     quiet: bool,
+    /// Resume runs trained on other bits (another physics or arithmetic)
+    /// anyway, recording the switch in each run's provenance.toml and
+    /// metrics.jsonl; without it such a run is an error and nothing runs.
+    #[arg(long)]
+    accept_new_bits: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -81,6 +87,11 @@ fn train(args: RunArgs) -> Result<()> {
     let options = RunOptions {
         minutes: args.minutes,
         quiet: args.quiet,
+        new_bits: if args.accept_new_bits {
+            NewBits::Accept
+        } else {
+            NewBits::Refuse
+        },
     };
     let outcome = pool.install(|| sweep::run(&sweep, &out, &options, cancel))?;
     let said = match outcome {

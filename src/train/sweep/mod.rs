@@ -301,6 +301,8 @@ pub struct RunOptions {
     pub minutes: Option<f64>,
     /// No progress output.
     pub quiet: bool,
+    /// What resuming a run trained on other bits does (every run alike).
+    pub new_bits: NewBits,
 }
 
 /// How a sweep session ended.
@@ -331,7 +333,7 @@ pub fn run(
     let mut runs = Vec::new();
     for p in &planned {
         let setting = || format!("{}: setting.{}", sweep.file.display(), p.setting.name);
-        runs.push(match open_existing(sweep, p, &cancel)? {
+        runs.push(match open_existing(sweep, p, &cancel, options.new_bits)? {
             Some(run) => Slot::Opened(run),
             None => Slot::ToWrite(
                 NewRun::prepare(p.config(), &RobotFiles::ant()).with_context(setting)?,
@@ -418,7 +420,12 @@ enum Slot {
 
 /// The run `p` if its folder holds one (checked against the sweep), else
 /// `None` (to be created).
-fn open_existing(sweep: &Sweep, p: &Planned, cancel: &Arc<AtomicBool>) -> Result<Option<Run>> {
+fn open_existing(
+    sweep: &Sweep,
+    p: &Planned,
+    cancel: &Arc<AtomicBool>,
+    new_bits: NewBits,
+) -> Result<Option<Run>> {
     let config_path = p.dir.join("config.toml");
     if !config_path.exists() {
         if p.dir.join("checkpoints").exists() {
@@ -445,7 +452,11 @@ fn open_existing(sweep: &Sweep, p: &Planned, cancel: &Arc<AtomicBool>) -> Result
             p.setting.name
         );
     }
-    Run::open(&p.dir, None, cancel.clone(), NewBits::Refuse).map(Some)
+    let run = Run::open(&p.dir, None, cancel.clone(), new_bits)?;
+    if let Some(notice) = &run.notice {
+        eprintln!("{notice}");
+    }
+    Ok(Some(run))
 }
 
 /// One progress display for the whole sweep: a bar on a terminal, a line
