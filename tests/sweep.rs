@@ -384,6 +384,8 @@ fn runs_trained_on_other_bits_are_refused_unless_accepted() {
     };
     ok(on_bits(old, 1, &[]));
     let snapshot = checkpoints(&out);
+    let provenance = |run: &str| std::fs::read_to_string(out.join(run).join("provenance.toml"));
+    let before: Vec<_> = RUNS.iter().map(|r| provenance(r).unwrap()).collect();
     let e = on_bits(new, 2, &[]);
     assert!(!e.status.success());
     let stderr = String::from_utf8_lossy(&e.stderr);
@@ -393,14 +395,20 @@ fn runs_trained_on_other_bits_are_refused_unless_accepted() {
     );
     assert!(snapshot == checkpoints(&out));
     assert_eq!(generations_done(&out), RUNS.len());
+    let after: Vec<_> = RUNS.iter().map(|r| provenance(r).unwrap()).collect();
+    assert_eq!(before, after, "a refused sweep changed a provenance.toml");
 
     ok(on_bits(new, 2, &["--accept-new-bits"]));
     assert_eq!(generations_done(&out), 2 * RUNS.len());
     for run in RUNS {
-        let provenance = std::fs::read_to_string(out.join(run).join("provenance.toml")).unwrap();
+        let text = provenance(run).unwrap();
+        assert!(text.contains(old) && text.contains(new), "{run}: {text}");
+        let metrics = std::fs::read_to_string(out.join(run).join("metrics.jsonl")).unwrap();
+        let last: serde_json::Value =
+            serde_json::from_str(metrics.lines().last().unwrap()).unwrap();
         assert!(
-            provenance.contains(old) && provenance.contains(new),
-            "{run}: {provenance}"
+            last["bits_switch"].to_string().contains(new),
+            "{run}: {last}"
         );
     }
 }

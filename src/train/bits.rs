@@ -11,7 +11,8 @@
 //! the contact manifolds of capsules and a ball against a wall block and
 //! the floor at fixed poses (the narrow phase the episode does not reach),
 //! a small network's forward pass on its last observation, and a slice of
-//! a noise table. It takes a few milliseconds, once per process.
+//! a noise table. It takes about 15 ms (most of it the reference
+//! trajectory's 1,000 physics steps), once per process.
 //!
 //! Runs record it (`RUN/provenance.toml`, every checkpoint, `shes eval
 //! --json`), and resuming on other bits is refused unless asked for
@@ -29,6 +30,7 @@ use crate::env::{Mode, Scenario};
 use crate::hash::{Fingerprint, Fnv1a};
 use crate::policy::{Init, Mlp};
 use crate::sim::physics::PhysicsConfig;
+use crate::sim::reference;
 use crate::sim::robot::RobotModel;
 
 /// The environment variable that stands in for the computed fingerprint.
@@ -42,22 +44,18 @@ const STEPS: usize = 40;
 pub fn current() -> Result<Fingerprint> {
     if let Some(v) = std::env::var_os(OVERRIDE_VAR) {
         let text = v.to_string_lossy();
-        return text.parse().map_err(|e| {
+        let fake: Fingerprint = text.parse().map_err(|e| {
             anyhow!("{OVERRIDE_VAR}: {e} (unset it to use the computed fingerprint)")
+        })?;
+        // Noted once a process, so that a fake value left exported does
+        // not decide refusals unseen.
+        static NOTED: std::sync::Once = std::sync::Once::new();
+        NOTED.call_once(|| {
+            eprintln!("note: {OVERRIDE_VAR}={text} stands in for this build's bits fingerprint")
         });
+        return Ok(fake);
     }
     static COMPUTED: OnceLock<Fingerprint> = OnceLock::new();
-    // Noted once, so that a fake value left exported does not decide
-    // refusals unseen.
-    static NOTED: std::sync::Once = std::sync::Once::new();
-    if let Some(v) = std::env::var_os(OVERRIDE_VAR) {
-        NOTED.call_once(|| {
-            eprintln!(
-                "note: {OVERRIDE_VAR}={} stands in for this build's bits fingerprint",
-                v.to_string_lossy()
-            )
-        });
-    }
     Ok(*COMPUTED.get_or_init(compute))
 }
 
@@ -69,12 +67,11 @@ pub fn compute() -> Fingerprint {
 /// The fixed computation's hash, its episode on `physics`.
 fn fingerprint_on(physics: PhysicsConfig) -> Fingerprint {
     let mut h = Fnv1a::new();
-    let ant = RobotModel::ant().expect("the built-in Ant loads");
-    let reference = crate::sim::reference::trajectory(&ant, &physics, crate::sim::reference::STEPS)
+    let model = RobotModel::ant().expect("the built-in Ant loads");
+    let state = reference::trajectory(&model, &physics, reference::STEPS)
         .expect("the reference trajectory steps");
-    h.f64s(&reference.qpos).f64s(&reference.qvel);
+    h.f64s(&state.qpos).f64s(&state.qvel);
     let scene = crate::env::scenes::load("gather").expect("the built-in gather scene parses");
-    let model = ant;
     let n = model.actuators.len();
     let world = Scenario {
         physics,

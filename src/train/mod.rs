@@ -93,6 +93,17 @@ pub enum NewBits {
     Accept,
 }
 
+impl NewBits {
+    /// What a command's `--accept-new-bits` flag asks for.
+    pub fn accepted_if(flag: bool) -> NewBits {
+        if flag {
+            NewBits::Accept
+        } else {
+            NewBits::Refuse
+        }
+    }
+}
+
 /// How a training session ended.
 #[derive(Debug, PartialEq, Eq)]
 pub enum Outcome {

@@ -87,11 +87,7 @@ fn train(args: RunArgs) -> Result<()> {
     let options = RunOptions {
         minutes: args.minutes,
         quiet: args.quiet,
-        new_bits: if args.accept_new_bits {
-            NewBits::Accept
-        } else {
-            NewBits::Refuse
-        },
+        new_bits: NewBits::accepted_if(args.accept_new_bits),
     };
     let outcome = pool.install(|| sweep::run(&sweep, &out, &options, cancel))?;
     let said = match outcome {

@@ -150,14 +150,10 @@ fn start(args: TrainArgs) -> Result<Start> {
                 changed.join(", ")
             );
         }
-        let new_bits = match accept_new_bits {
-            true => NewBits::Accept,
-            false => NewBits::Refuse,
-        };
         return Ok(Start::Resume {
             dir,
             robot,
-            new_bits,
+            new_bits: NewBits::accepted_if(accept_new_bits),
         });
     }
     let mut config = match &config_file {

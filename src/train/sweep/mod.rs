@@ -350,7 +350,14 @@ pub fn run(
         .into_iter()
         .zip(&planned)
         .map(|(run, p)| match run {
-            Slot::Opened(run) => Ok(run),
+            Slot::Opened(run) => {
+                // Said once every run has passed its checks, so that
+                // nothing is announced for a sweep that does not start.
+                if let Some(notice) = run.notice.as_ref().filter(|_| !options.quiet) {
+                    eprintln!("{notice}");
+                }
+                Ok(run)
+            }
             Slot::ToWrite(new) => new.write(&p.dir, cancel.clone()),
         })
         .collect::<Result<_>>()?;
@@ -452,11 +459,7 @@ fn open_existing(
             p.setting.name
         );
     }
-    let run = Run::open(&p.dir, None, cancel.clone(), new_bits)?;
-    if let Some(notice) = &run.notice {
-        eprintln!("{notice}");
-    }
-    Ok(Some(run))
+    Run::open(&p.dir, None, cancel.clone(), new_bits).map(Some)
 }
 
 /// One progress display for the whole sweep: a bar on a terminal, a line
