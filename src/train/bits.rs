@@ -11,7 +11,7 @@
 //! the contact manifolds of capsules and a ball against a wall block and
 //! the floor at fixed poses (the narrow phase the episode does not reach),
 //! a small network's forward pass on its last observation, and a slice of
-//! a noise table. It takes about 15 ms (most of it the reference
+//! a noise table. It takes about 17 ms here (most of it the reference
 //! trajectory's 1,000 physics steps), once per process.
 //!
 //! Runs record it (`RUN/provenance.toml`, every checkpoint, `shes eval
