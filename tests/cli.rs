@@ -439,6 +439,51 @@ fn a_closed_stdout_is_no_panic() {
     assert!(!err.contains("panicked"), "{err}");
 }
 
+/// `shes trace --physics FILE`: the defaults trace as no file does, another
+/// creep traces otherwise, and a bad file is an error naming it and the key,
+/// with no trace written.
+#[test]
+fn trace_on_other_physics() {
+    let dir = temp_dir("trace-physics");
+    let run = |physics: Option<&str>, out: &str| {
+        let mut command = shes();
+        command
+            .args(["trace", "--controls"])
+            .arg(data("settle.controls.csv"))
+            .arg("--out")
+            .arg(dir.join(out));
+        if let Some(text) = physics {
+            let file = dir.join("physics.toml");
+            std::fs::write(&file, text).unwrap();
+            command.arg("--physics").arg(file);
+        }
+        command.output().unwrap()
+    };
+    let text = |o: std::process::Output, out: &str| {
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        std::fs::read_to_string(dir.join(out)).unwrap()
+    };
+    let nominal = text(run(None, "a.csv"), "a.csv");
+    assert_eq!(
+        text(run(Some("# the defaults\n"), "b.csv"), "b.csv"),
+        nominal
+    );
+    assert_ne!(
+        text(run(Some("friction_creep = 0.0\n"), "c.csv"), "c.csv"),
+        nominal
+    );
+    let out = run(Some("friction_crep = 0.0\n"), "d.csv");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("friction_crep") && err.contains("physics.toml"),
+        "{err}"
+    );
+    assert!(
+        !dir.join("d.csv").exists(),
+        "a failed trace wrote its output"
+    );
+}
+
 /// `shes eval --physics FILE`: the same episodes on other physics; bad
 /// files are errors naming the file and the key.
 #[test]

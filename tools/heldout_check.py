@@ -20,7 +20,10 @@ gives MuJoCo's Euler against its RK4 on the same case: how far two
 integrations of the same model drift apart on it (trots are chaotic).
 
     python3 tools/heldout_check.py [--shes target/release/shes] [--seeds 101 102 ...]
-        [--integrator rk4|euler] [--json]
+        [--integrator rk4|euler] [--physics FILE.toml] [--json]
+
+--physics passes a physics file to `shes trace` (as `shes eval --physics`
+reads it), to measure a calibration without a rebuild.
 """
 import argparse
 import json
@@ -44,6 +47,7 @@ DATA = os.path.join(HERE, "..", "tests", "data")
 OTHER = {"rk4": "euler", "euler": "rk4"}
 TOLERANCE = {"fixed_rms_rad": 0.005, "settle_gap_m": 0.01, "trot_rel": 0.05}
 DT = 0.1
+PHYSICS = []  # extra `shes trace` arguments: ["--physics", FILE] when given
 
 
 def read_qpos(name):
@@ -79,6 +83,7 @@ def shes_trace(binary, controls, qpos0, fixed_base, workdir):
            "--init-qpos", ",".join(repr(x) for x in qpos0)]
     if fixed_base:
         cmd.append("--fixed-base")
+    cmd += PHYSICS
     subprocess.run(cmd, check=True, capture_output=True)
     rows = np.loadtxt(tpath, delimiter=",", skiprows=1)
     return rows[:, 1:16]  # qpos columns
@@ -141,8 +146,11 @@ def main():
     ap.add_argument("--shes", default=os.path.join(HERE, "..", "target", "release", "shes"))
     ap.add_argument("--seeds", type=int, nargs="+", default=[101, 102, 103, 104, 105])
     ap.add_argument("--integrator", default="rk4")
+    ap.add_argument("--physics", help="a physics TOML file for shes trace")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
+    if a.physics:
+        PHYSICS.extend(["--physics", a.physics])
     with tempfile.TemporaryDirectory() as workdir:
         cases = [run_seed(s, a.shes, a.integrator, workdir) for s in a.seeds]
     worst = {k: max(abs(c[k]) for c in cases) for k in TOLERANCE}

@@ -86,7 +86,7 @@ pub fn read_flags(path: &Path) -> Result<Vec<Vec<[f64; 2]>>> {
 
 /// A physics file: [`PhysicsConfig`] keys, validated; errors name the file
 /// and the key.
-fn read_physics(path: &Path) -> Result<PhysicsConfig> {
+pub(super) fn read_physics(path: &Path) -> Result<PhysicsConfig> {
     let text = crate::fsutil::read_text(path)?;
     let is_randomised =
         toml::from_str::<toml::Table>(&text).is_ok_and(|t| t.contains_key("randomize"));

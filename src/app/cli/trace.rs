@@ -24,6 +24,10 @@ pub struct TraceArgs {
     /// Start qpos: nq comma-separated numbers (default: the reference reset).
     #[arg(long, allow_hyphen_values = true)]
     init_qpos: Option<String>,
+    /// Trace on other physics: a TOML file of physics keys, as `shes eval
+    /// --physics` reads (default: the nominal physics).
+    #[arg(long, value_name = "FILE.toml")]
+    physics: Option<PathBuf>,
     #[command(flatten)]
     robot: RobotArgs,
 }
@@ -40,6 +44,7 @@ pub fn trace_controls(args: TraceArgs) -> Result<()> {
         out,
         fixed_base,
         init_qpos,
+        physics,
         robot,
     } = args;
     let model = robot.load()?;
@@ -48,9 +53,12 @@ pub fn trace_controls(args: TraceArgs) -> Result<()> {
         Some(q) => crate::app::trace::parse_qpos(&q, model.nq())?,
         None => model.reference_qpos(),
     };
+    let physics = match physics {
+        Some(path) => super::eval::read_physics(&path)?,
+        None => PhysicsConfig::default(),
+    };
     let base = if fixed_base { Base::Fixed } else { Base::Free };
-    let trace_rows =
-        crate::app::trace::run(&model, &PhysicsConfig::default(), base, &qpos0, &rows)?;
+    let trace_rows = crate::app::trace::run(&model, &physics, base, &qpos0, &rows)?;
     crate::app::trace::write_csv(&out, model.nq(), model.nv(), &trace_rows)?;
     eprintln!(
         "wrote {} to {}",
