@@ -85,7 +85,7 @@ fn trajectory_matches_golden_hash() {
     );
 }
 
-const GOLDEN_RANDOM_200: u64 = 0xce8d_40e8_3ed3_ba73;
+const GOLDEN_RANDOM_200: u64 = 0xff33_2056_b3e7_d776;
 
 #[test]
 fn robot_stays_on_the_floor_under_random_controls() {

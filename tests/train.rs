@@ -765,22 +765,22 @@ fn file_hash(path: &Path) -> u64 {
 fn checkpoints_match_golden_hashes() {
     let dir = temp_dir("golden");
     let cases: [(&str, &[&str], u64); 5] = [
-        ("shes-maze", &["--scene", "maze"], 0x107f_21d4_a78c_de9e),
-        ("shes-gather", &["--scene", "gather"], 0x4e1d_c026_0d4d_c4a0),
+        ("shes-maze", &["--scene", "maze"], 0x2417_271a_9b0e_178a),
+        ("shes-gather", &["--scene", "gather"], 0x1218_b7c5_2115_8c65),
         (
             "shes-gather-onehot",
             &["--scene", "gather", "--set", "controller=\"onehot\""],
-            0x28dc_cc93_d1a8_616b,
+            0x8ab3_4df3_1bb2_f55a,
         ),
         (
             "es-maze",
             &["--scene", "maze", "--method", "es"],
-            0xa5d0_7ac4_a0d9_ac71,
+            0x1549_528f_a8c4_f611,
         ),
         (
             "es-flagrun",
             &["--scene", "flagrun", "--method", "es"],
-            0xe967_1f82_2475_9450,
+            0x698a_6487_0991_afe0,
         ),
     ];
     let mut moved = Vec::new();

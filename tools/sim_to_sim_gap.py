@@ -1,13 +1,15 @@
 #!/usr/bin/env python3
-"""The sim-to-sim gap of a Flagrun walker with its uncertainty.
+"""The sim-to-sim gap of a Flagrun walker or a Gather hierarchy with its
+uncertainty.
 
     python3 tools/sim_to_sim_gap.py shes.json mujoco.json [--resamples 10000]
 
-Both files are `tools/mujoco_rollout.py` outputs on the same fixed flags
-(one with `--engine shes`, one in MuJoCo), so episode e is the same flags in
-both. Prints the mean progress per flag in each, their ratio − 1 (the gap),
-and a 95% interval of the gap from a paired bootstrap over the episodes
-(standard library only).
+Both files are `tools/mujoco_rollout.py` outputs on the same episodes (one
+with `--engine shes`, one in MuJoCo): Flagrun on the same fixed flags,
+Gather on the same evaluation seed, so episode e is the same episode in
+both. Prints the mean progress per flag (Flagrun) or the mean score
+(Gather) in each, their ratio − 1 (the gap), and a 95% interval of the gap
+from a paired bootstrap over the episodes (standard library only).
 """
 import argparse
 import json
@@ -20,7 +22,13 @@ def main():
     ap.add_argument("other")
     ap.add_argument("--resamples", type=int, default=10_000)
     a = ap.parse_args()
-    ref, other = (json.load(open(p))["progress"] for p in (a.reference, a.other))
+    def episodes(path):
+        report = json.load(open(path))
+        if "progress" in report:  # Flagrun: (progress, flags) per episode
+            return report["progress"]
+        return [(score, 1.0) for score in report["scores"]]  # Gather: score per episode
+
+    ref, other = (episodes(p) for p in (a.reference, a.other))
     if len(ref) != len(other):
         raise SystemExit("the two files hold different episode counts")
     pairs = list(zip(ref, other))
@@ -34,6 +42,7 @@ def main():
     rng = random.Random(0)
     draws = sorted(gap([rng.choice(pairs) for _ in pairs])[2] for _ in range(a.resamples))
     lo, hi = draws[int(0.025 * a.resamples)], draws[int(0.975 * a.resamples) - 1]
+    # Flagrun: mean progress per flag; Gather: mean score.
     print(json.dumps({"reference_progress": r, "other_progress": o, "gap": g, "gap_95": [lo, hi]}))
 
 

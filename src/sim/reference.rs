@@ -5,9 +5,9 @@
 //! fingerprint (`train::bits`) hashes the same trajectory, so a change of
 //! physics that moves the golden hash also moves every new run's
 //! fingerprint. (A Gather episode under slowly flipping torques alone
-//! missed one: a floor bounded by its plane in the broad phase, which
-//! reorders contact pairs as feet leave the floor and land;
-//! `patches/dropped/`.)
+//! missed one: a floor bounded by its plane in the broad phase, which,
+//! before the solver's contact order was keyed by collider pair, reordered
+//! contacts as feet left the floor and landed; `patches/README.md`, 0011.)
 
 use rand::{RngExt, SeedableRng, rngs::Xoshiro256PlusPlus};
 

@@ -83,9 +83,11 @@ pub struct PhysicsConfig {
     /// Friction creep (m/s of slip per N of friction force): MuJoCo's soft
     /// friction cone lets a loaded contact slide slowly, at a speed about
     /// proportional to its friction force; Rapier's friction is exact
-    /// (stick or slide). 0 turns the emulation off. The default 0.03 is
-    /// measured: it brings the settling test (`tests/validation.rs`) within
-    /// 0.003 m of MuJoCo at both 1 s and 2 s.
+    /// (stick or slide). 0 turns the emulation off. The default 0.035 is
+    /// measured, under the solver's collider-pair contact order (patch
+    /// 0010): of 0.024-0.040 it gives the smallest worst settling gap
+    /// against MuJoCo Euler on the calibration seeds 201-212 of
+    /// `tools/heldout_check.py` (0.0033 m; 0.03 gave 0.0144 m).
     pub friction_creep: f64,
     /// Take the Coriolis, centrifugal and gyroscopic forces explicitly, at
     /// each physics step's start velocities, as MuJoCo's Euler integrator
@@ -107,7 +109,7 @@ impl Default for PhysicsConfig {
             solver_iterations: 1,
             contact_frequency: 10.0,
             contact_damping_ratio: 1.0,
-            friction_creep: 0.03,
+            friction_creep: 0.035,
             explicit_coriolis: true,
             divergence_speed: 1.0e3,
         }
