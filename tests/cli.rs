@@ -472,16 +472,25 @@ fn trace_on_other_physics() {
         text(run(Some("friction_creep = 0.0\n"), "c.csv"), "c.csv"),
         nominal
     );
-    let out = run(Some("friction_crep = 0.0\n"), "d.csv");
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        !out.status.success() && err.contains("friction_crep") && err.contains("physics.toml"),
-        "{err}"
-    );
-    assert!(
-        !dir.join("d.csv").exists(),
-        "a failed trace wrote its output"
-    );
+    for (text, says) in [
+        ("friction_crep = 0.0\n", "friction_crep"),
+        ("friction_creep = \"x\"\n", "friction_creep"),
+        ("frame_skip = 2.5\n", "frame_skip"),
+    ] {
+        let out = run(Some(text), "d.csv");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success()
+                && err.contains(says)
+                && err.contains("physics.toml")
+                && !err.contains("panicked"),
+            "{text}: {err}"
+        );
+        assert!(
+            !dir.join("d.csv").exists(),
+            "a failed trace wrote its output"
+        );
+    }
 }
 
 /// `shes eval --physics FILE`: the same episodes on other physics; bad

@@ -130,7 +130,7 @@ fn explicit_coriolis_is_mujoco_eulers_scheme() {
 }
 
 /// The aim. Met only with the friction-creep emulation
-/// ([`PhysicsConfig::friction_creep`]); without it the gap at 2 s is 0.076 m.
+/// ([`PhysicsConfig::friction_creep`]); without it the gap at 2 s is 0.073 m.
 const SETTLE_TOLERANCE: f64 = 0.03;
 
 #[test]

@@ -23,7 +23,9 @@ integrations of the same model drift apart on it (trots are chaotic).
         [--integrator rk4|euler] [--physics FILE.toml] [--json]
 
 --physics passes a physics file to `shes trace` (as `shes eval --physics`
-reads it), to measure a calibration without a rebuild.
+reads it), to measure a calibration without a rebuild. The MuJoCo side
+keeps its 0.1 s env step, so the file must not change `timestep` or
+`frame_skip` (refused).
 """
 import argparse
 import json
@@ -32,6 +34,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import tomllib
 
 import numpy as np
 
@@ -84,7 +87,9 @@ def shes_trace(binary, controls, qpos0, fixed_base, workdir):
     if fixed_base:
         cmd.append("--fixed-base")
     cmd += PHYSICS
-    subprocess.run(cmd, check=True, capture_output=True)
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    if done.returncode != 0:
+        sys.exit(f"shes trace failed (exit {done.returncode}):\n{done.stderr}")
     rows = np.loadtxt(tpath, delimiter=",", skiprows=1)
     return rows[:, 1:16]  # qpos columns
 
@@ -150,6 +155,14 @@ def main():
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     if a.physics:
+        try:
+            with open(a.physics, "rb") as f:
+                keys = set(tomllib.load(f))
+        except (OSError, tomllib.TOMLDecodeError) as e:
+            sys.exit(f"{a.physics}: {e}")
+        if keys & {"timestep", "frame_skip"}:
+            sys.exit(f"{a.physics}: timestep and frame_skip must stay as they are: "
+                     f"the MuJoCo traces step {DT} s an env step")
         PHYSICS.extend(["--physics", a.physics])
     with tempfile.TemporaryDirectory() as workdir:
         cases = [run_seed(s, a.shes, a.integrator, workdir) for s in a.seeds]

@@ -13,6 +13,7 @@ from a paired bootstrap over the episodes (standard library only).
 """
 import argparse
 import json
+import math
 import random
 
 
@@ -24,11 +25,16 @@ def main():
     a = ap.parse_args()
     def episodes(path):
         report = json.load(open(path))
-        if "progress" in report:  # Flagrun: (progress, flags) per episode
-            return report["progress"]
-        return [(score, 1.0) for score in report["scores"]]  # Gather: score per episode
+        task = report.get("task")
+        if task == "flagrun":  # (progress, flags) per episode
+            return task, report["progress"]
+        if task == "gather":  # a score per episode
+            return task, [(score, 1.0) for score in report["scores"]]
+        raise SystemExit(f"{path}: a Flagrun or Gather rollout is needed, not task {task!r}")
 
-    ref, other = (episodes(p) for p in (a.reference, a.other))
+    (ref_task, ref), (other_task, other) = (episodes(p) for p in (a.reference, a.other))
+    if ref_task != other_task:
+        raise SystemExit(f"the two files are of different tasks: {ref_task}, {other_task}")
     if len(ref) != len(other):
         raise SystemExit("the two files hold different episode counts")
     pairs = list(zip(ref, other))
@@ -36,14 +42,19 @@ def main():
     def gap(sample):
         r = sum(p[0][0] for p in sample) / sum(p[0][1] for p in sample)
         o = sum(p[1][0] for p in sample) / sum(p[1][1] for p in sample)
-        return r, o, o / r - 1
+        return r, o, (o / r - 1 if r > 0 else None)
 
     r, o, g = gap(pairs)
+    if g is None:
+        raise SystemExit(f"{a.reference}: its mean is not positive, so no ratio can be taken")
     rng = random.Random(0)
-    draws = sorted(gap([rng.choice(pairs) for _ in pairs])[2] for _ in range(a.resamples))
+    draws = [gap([rng.choice(pairs) for _ in pairs])[2] for _ in range(a.resamples)]
+    # A Gather resample whose reference mean is not positive has no ratio; it
+    # counts as the lowest gap (the other engine cannot do worse than "none").
+    draws = sorted(-math.inf if d is None else d for d in draws)
     lo, hi = draws[int(0.025 * a.resamples)], draws[int(0.975 * a.resamples) - 1]
-    # Flagrun: mean progress per flag; Gather: mean score.
-    print(json.dumps({"reference_progress": r, "other_progress": o, "gap": g, "gap_95": [lo, hi]}))
+    measure = {"flagrun": "mean progress per flag", "gather": "mean score"}[ref_task]
+    print(json.dumps({"measure": measure, "reference": r, "other": o, "gap": g, "gap_95": [lo, hi]}))
 
 
 if __name__ == "__main__":

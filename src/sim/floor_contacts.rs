@@ -3,8 +3,9 @@
 //! half-space generator, without its dynamic dispatch and without
 //! reallocating the manifold's points every step.
 //!
-//! Twelve of the Ant's thirteen colliders are capsules and the floor meets
-//! every one of them each physics step, most of them far from it. Parry's
+//! Twelve of the Ant's thirteen colliders are capsules, and the floor meets
+//! each one that comes near it (patch 0011 bounds the floor's AABB by its
+//! plane; before, it met all of them every step). Parry's
 //! [`DefaultQueryDispatcher`] reaches the closed form through about nine
 //! indirect calls and moves the old points out of the manifold (one
 //! allocation per touching pair); [`FloorFirst`] answers (half-space,

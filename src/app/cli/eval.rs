@@ -92,11 +92,13 @@ pub(super) fn read_physics(path: &Path) -> Result<PhysicsConfig> {
         toml::from_str::<toml::Table>(&text).is_ok_and(|t| t.contains_key("randomize"));
     anyhow::ensure!(
         !is_randomised,
-        "{}: randomize: evaluation runs on one physics, not a randomised one",
+        "{}: randomize: a physics file gives one physics, not a randomised one",
         path.display()
     );
     let config: PhysicsConfig = toml::from_str(&text)
-        .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.message()))?;
+        // The whole message: a type error names no key, but its snippet
+        // shows the line that has it.
+        .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.to_string().trim_end()))?;
     config
         .validate()
         .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;

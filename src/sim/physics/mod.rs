@@ -85,9 +85,9 @@ pub struct PhysicsConfig {
     /// proportional to its friction force; Rapier's friction is exact
     /// (stick or slide). 0 turns the emulation off. The default 0.035 is
     /// measured, under the solver's collider-pair contact order (patch
-    /// 0010): of 0.024-0.040 it gives the smallest worst settling gap
-    /// against MuJoCo Euler on the calibration seeds 201-212 of
-    /// `tools/heldout_check.py` (0.0033 m; 0.03 gave 0.0144 m).
+    /// 0010): `tools/calibrate_creep.py` (seeds 201-212, against MuJoCo
+    /// Euler) keeps the worst settling gap at or under 0.0044 m over
+    /// 0.0345-0.0355 (0.0033 m at 0.035; 0.03 gives 0.0144 m).
     pub friction_creep: f64,
     /// Take the Coriolis, centrifugal and gyroscopic forces explicitly, at
     /// each physics step's start velocities, as MuJoCo's Euler integrator
