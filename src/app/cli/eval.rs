@@ -6,8 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 
-use super::{RobotArgs, pool};
-use crate::sim::physics::PhysicsConfig;
+use super::{RobotArgs, pool, read_physics};
 use crate::train::Trained;
 
 /// `shes eval`'s flags.
@@ -82,27 +81,6 @@ pub fn read_flags(path: &Path) -> Result<Vec<Vec<[f64; 2]>>> {
     }
     anyhow::ensure!(!episodes.is_empty(), "{}: no flags", path.display());
     Ok(episodes)
-}
-
-/// A physics file: [`PhysicsConfig`] keys, validated; errors name the file
-/// and the key.
-pub(super) fn read_physics(path: &Path) -> Result<PhysicsConfig> {
-    let text = crate::fsutil::read_text(path)?;
-    let is_randomised =
-        toml::from_str::<toml::Table>(&text).is_ok_and(|t| t.contains_key("randomize"));
-    anyhow::ensure!(
-        !is_randomised,
-        "{}: randomize: a physics file gives one physics, not a randomised one",
-        path.display()
-    );
-    let config: PhysicsConfig = toml::from_str(&text)
-        // The whole message: a type error names no key, but its snippet
-        // shows the line that has it.
-        .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.to_string().trim_end()))?;
-    config
-        .validate()
-        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    Ok(config)
 }
 
 /// `shes eval`: the evaluation protocol on a checkpoint, as text or JSON.

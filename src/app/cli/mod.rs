@@ -2,13 +2,14 @@
 //! configuration per verb, then the library call. One module per verb, each
 //! its flags and its `run`; what they share is here.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
+use crate::sim::physics::PhysicsConfig;
 use crate::sim::robot::{RobotFiles, RobotModel};
 
 /// `println!` that hands a closed stdout (`shes eval --json | head -c 1`)
@@ -157,4 +158,25 @@ pub fn run() -> Result<()> {
         Command::Sweep(command) => sweep::run(command),
         Command::Export(args) => export::export(args),
     }
+}
+
+/// A physics file (`eval --physics`, `trace --physics`): [`PhysicsConfig`]
+/// keys, validated; errors name the file and the key.
+fn read_physics(path: &Path) -> Result<PhysicsConfig> {
+    let text = crate::fsutil::read_text(path)?;
+    let is_randomised =
+        toml::from_str::<toml::Table>(&text).is_ok_and(|t| t.contains_key("randomize"));
+    anyhow::ensure!(
+        !is_randomised,
+        "{}: randomize: a physics file gives one physics, not a randomised one",
+        path.display()
+    );
+    let config: PhysicsConfig = toml::from_str(&text)
+        // The whole message: a type error names no key, but its snippet
+        // shows the line that has it.
+        .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.to_string().trim_end()))?;
+    config
+        .validate()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    Ok(config)
 }
