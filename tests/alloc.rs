@@ -102,9 +102,10 @@ fn rapier_allocations_per_step() -> f64 {
 fn a_rollout_step_allocates_only_rapiers_scratch() {
     let rapier = rapier_allocations_per_step();
     println!("bare robot: allocations per env step {rapier:.2}");
-    // 45 without the floor contacts' own path (sim/floor_contacts), which
-    // keeps each touching capsule's points: its absence shows here.
-    assert!(rapier <= 35.0, "{rapier} allocations per env step");
+    // 11.6 with patch 0013 (the modified-bodies list and the solver's stage
+    // cursors reused; 30.8 before it), 45 without the floor contacts' own
+    // path (sim/floor_contacts): a lost reuse shows here.
+    assert!(rapier <= 15.0, "{rapier} allocations per env step");
     for (scene, method) in [
         ("gather", MethodKind::Shes),
         ("maze", MethodKind::Shes),
@@ -113,8 +114,8 @@ fn a_rollout_step_allocates_only_rapiers_scratch() {
         let (acting, stepping) = allocations_per_step(scene, method, 100, 300);
         println!("{scene}: allocations per env step: acting {acting:.2}, stepping {stepping:.2}");
         assert_eq!(acting, 0.0, "{scene}: the networks allocated while acting");
-        // The env adds nothing per step of its own (measured with the
-        // floor path: 30.0 to 30.3 against the bare robot's 30.8).
+        // The env adds nothing per step of its own (measured with patch
+        // 0013: 10.0 to 10.5 against the bare robot's 11.6).
         assert!(
             stepping <= rapier + 0.5,
             "{scene}: {stepping} against Rapier's {rapier}"
