@@ -102,10 +102,11 @@ fn rapier_allocations_per_step() -> f64 {
 fn a_rollout_step_allocates_only_rapiers_scratch() {
     let rapier = rapier_allocations_per_step();
     println!("bare robot: allocations per env step {rapier:.2}");
-    // 11.6 with patch 0013 (the modified-bodies list and the solver's stage
-    // cursors reused; 30.8 before it), 45 without the floor contacts' own
-    // path (sim/floor_contacts): a lost reuse shows here.
-    assert!(rapier <= 15.0, "{rapier} allocations per env step");
+    // 1.6 with patch 0013 (Rapier's per-step buffers reused; 30.8 before
+    // it): what is left is contact pairs made as the feet touch down. 45
+    // without the floor contacts' own path (sim/floor_contacts). A lost
+    // reuse shows here.
+    assert!(rapier <= 3.0, "{rapier} allocations per env step");
     for (scene, method) in [
         ("gather", MethodKind::Shes),
         ("maze", MethodKind::Shes),
@@ -115,7 +116,7 @@ fn a_rollout_step_allocates_only_rapiers_scratch() {
         println!("{scene}: allocations per env step: acting {acting:.2}, stepping {stepping:.2}");
         assert_eq!(acting, 0.0, "{scene}: the networks allocated while acting");
         // The env adds nothing per step of its own (measured with patch
-        // 0013: 10.0 to 10.5 against the bare robot's 11.6).
+        // 0013: 0.0 to 0.5 against the bare robot's 1.6).
         assert!(
             stepping <= rapier + 0.5,
             "{scene}: {stepping} against Rapier's {rapier}"
