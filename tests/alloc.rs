@@ -103,9 +103,9 @@ fn a_rollout_step_allocates_only_rapiers_scratch() {
     let rapier = rapier_allocations_per_step();
     println!("bare robot: allocations per env step {rapier:.2}");
     // 1.6 with patch 0013 (Rapier's per-step buffers reused; 30.8 before
-    // it): what is left is contact pairs made as the feet touch down. 45
-    // without the floor contacts' own path (sim/floor_contacts). A lost
-    // reuse shows here.
+    // it): what is left is contact pairs made as the feet touch down
+    // (before 0013, 45 without the floor contacts' own path in
+    // sim/floor_contacts). A lost reuse shows here.
     assert!(rapier <= 3.0, "{rapier} allocations per env step");
     for (scene, method) in [
         ("gather", MethodKind::Shes),
