@@ -27,6 +27,10 @@ pub struct PhysicsBench {
     /// `import mujoco` works.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mujoco_env_steps_per_s: Option<f64>,
+    /// The MuJoCo that gave those figures: `python3` is whichever comes
+    /// first on PATH, so the version belongs with the figures.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mujoco_version: Option<String>,
     /// MuJoCo's run right after each of ours, in run order.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub mujoco_runs_env_steps_per_s: Vec<f64>,
@@ -111,7 +115,11 @@ pub fn physics(
     time_physics(model, config, &controls[..steps.min(200)]); // warm up
     // SHES_NO_MUJOCO skips the comparison (tests need no Python); a short
     // first call finds out whether MuJoCo is there at all.
-    let with_mujoco = std::env::var_os("SHES_NO_MUJOCO").is_none() && mujoco_bench(200).is_ok();
+    let mujoco_version = match std::env::var_os("SHES_NO_MUJOCO") {
+        None => mujoco_bench(200).ok().map(|m| m.version),
+        Some(_) => None,
+    };
+    let with_mujoco = mujoco_version.is_some();
     let mut runs_env_steps_per_s = Vec::with_capacity(runs);
     let mut mujoco_runs = Vec::with_capacity(runs);
     for _ in 0..runs {
@@ -120,7 +128,7 @@ pub fn physics(
         time_physics(model, config, &controls[..steps.min(500)]);
         runs_env_steps_per_s.push(time_physics(model, config, &controls));
         if with_mujoco && let Ok(m) = mujoco_bench(steps) {
-            mujoco_runs.push(m);
+            mujoco_runs.push(m.env_steps_per_s);
         }
     }
     let paired = mujoco_runs.len() == runs;
@@ -136,14 +144,21 @@ pub fn physics(
         solver_iterations: config.solver_iterations,
         explicit_coriolis: config.explicit_coriolis,
         mujoco_env_steps_per_s: paired.then(|| median(&mujoco_runs)),
+        mujoco_version: mujoco_version.filter(|_| paired),
         mujoco_runs_env_steps_per_s: if paired { mujoco_runs } else { Vec::new() },
         ratio_to_mujoco: paired.then(|| median(&ratios)),
     })
 }
 
+/// One run of `tools/mujoco_bench.py`.
+struct MujocoRun {
+    env_steps_per_s: f64,
+    version: String,
+}
+
 /// MuJoCo's env steps/s for one run of `steps` on the same robot files, if
 /// Python and MuJoCo are there (`tools/mujoco_bench.py`).
-fn mujoco_bench(steps: usize) -> Result<f64> {
+fn mujoco_bench(steps: usize) -> Result<MujocoRun> {
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tools/mujoco_bench.py");
     let out = std::process::Command::new("python3")
         .args([
@@ -163,9 +178,12 @@ fn mujoco_bench(steps: usize) -> Result<f64> {
     );
     let v: serde_json::Value =
         serde_json::from_slice(&out.stdout).context("mujoco_bench.py printed no JSON")?;
-    v["env_steps_per_s"]
-        .as_f64()
-        .context("mujoco_bench.py: no env_steps_per_s")
+    Ok(MujocoRun {
+        env_steps_per_s: v["env_steps_per_s"]
+            .as_f64()
+            .context("mujoco_bench.py: no env_steps_per_s")?,
+        version: v["mujoco"].as_str().unwrap_or("unknown").to_owned(),
+    })
 }
 
 /// Result of `shes bench noise`.

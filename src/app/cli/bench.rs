@@ -120,7 +120,8 @@ fn bench_physics(args: &BenchArgs, report: &mut Report) -> Result<()> {
         );
         match (b.mujoco_env_steps_per_s, b.ratio_to_mujoco) {
             (Some(m), Some(r)) => {
-                say!("  MuJoCo  {m:>10.0} env steps/s  (ours/MuJoCo = {r:.2})")
+                let version = b.mujoco_version.as_deref().unwrap_or("?");
+                say!("  MuJoCo  {m:>10.0} env steps/s  (ours/MuJoCo = {r:.2}; MuJoCo {version})")
             }
             _ => say!("  MuJoCo  not measured (python3 -c 'import mujoco' fails)"),
         }
