@@ -8,7 +8,9 @@ time. This reads the evaluation caches that `shes sweep report` and
 `RUN/mujoco-gen-NNNNNN.json`) and prints, for each setting and generation,
 the mean ± standard error over all seeds found (the report's statistic:
 sample standard deviation over √n), each seed's value, and the difference
-from a baseline setting ± the two standard errors combined.
+from a baseline setting at the same env steps ± the two standard errors
+combined. It names the checkpoints' bits fingerprints, and warns when the
+pooled runs were trained on different bits.
 
     python3 tools/sweep_pool.py docs/runs/gather-efficiency docs/runs/gather-efficiency-seeds \\
         --settings shes-gather episodes-1-robot --baseline shes-gather
@@ -44,13 +46,31 @@ def seed_results(folders, setting):
             for path in run.glob("eval-gen-*.json"):
                 generation = int(re.search(r"(\d+)", path.stem).group(1))
                 v = json.loads(path.read_text())
-                entry = {"score": v["score"], "score_best": v.get("score_best"), "env_steps": v["env_steps"]}
+                entry = {
+                    "score": v["score"],
+                    "score_best": v.get("score_best"),
+                    "env_steps": v["env_steps"],
+                    "bits": v.get("checkpoint_bits_fingerprint"),
+                }
                 mujoco = run / f"mujoco-gen-{generation:06}.json"
                 if mujoco.exists():
                     m = json.loads(mujoco.read_text())
-                    entry["mujoco"] = m.get("score_best", m.get("score"))
+                    # As the report: only a MuJoCo file of this checkpoint
+                    # and these episodes counts.
+                    same = all(m.get(k) == v.get(k) for k in ("checkpoint_hash", "eval_episodes", "eval_seed"))
+                    if same and m.get("score_best") is not None:
+                        entry["mujoco"] = m["score_best"]
                 found.setdefault(generation, {})[seed] = entry
     return found
+
+
+def same_mark(marks, env_steps):
+    """The mark of `marks` ({generation: seeds}) at about `env_steps`."""
+    for generation, seeds in marks.items():
+        steps = min(e["env_steps"] for e in seeds.values())
+        if abs(steps - env_steps) <= 0.02 * env_steps:
+            return seeds
+    return None
 
 
 def main():
@@ -59,30 +79,40 @@ def main():
     ap.add_argument("--settings", nargs="+", required=True)
     ap.add_argument("--baseline", help="a setting to give differences from")
     args = ap.parse_args()
+    for folder in args.folders:
+        if not Path(folder).is_dir():
+            sys.exit(f"{folder}: no such folder")
     pooled = {s: seed_results(args.folders, s) for s in args.settings}
+    for setting, marks in pooled.items():
+        if not marks:
+            sys.exit(f"{setting}: no evaluated run in {', '.join(args.folders)} (run `shes sweep report` first)")
+    bits = {e["bits"] for marks in pooled.values() for seeds in marks.values() for e in seeds.values()}
+    print(f"bits fingerprints of the checkpoints: {', '.join(sorted(b or 'none' for b in bits))}")
+    if len(bits) > 1:
+        print("warning: the pooled runs were trained on different bits")
     for metric in METRICS:
         rows = []
         for setting in args.settings:
-            # Settings with other generation sizes are compared mark by
-            # mark: the k-th generation evaluated against the baseline's k-th.
-            for k, (generation, seeds) in enumerate(sorted(pooled[setting].items())):
+            for generation, seeds in sorted(pooled[setting].items()):
                 values = {s: e[metric] for s, e in sorted(seeds.items()) if e.get(metric) is not None}
                 if not values:
                     continue
                 mean, se = mean_stderr(list(values.values()))
-                env_steps = max(e["env_steps"] for e in seeds.values()) / 1e6
+                env_steps = min(e["env_steps"] for e in seeds.values())
                 diff = ""
                 if args.baseline and setting != args.baseline:
-                    marks = sorted(pooled[args.baseline].items())
-                    if k < len(marks):
-                        base = [e[metric] for e in marks[k][1].values() if e.get(metric) is not None]
-                        if base:
-                            bm, bse = mean_stderr(base)
-                            diff = f"{mean - bm:+.2f} ± {math.hypot(se, bse):.2f}"
+                    # Settings with other generation sizes are compared at
+                    # the same env steps.
+                    base = same_mark(pooled[args.baseline], env_steps)
+                    base = [e[metric] for e in (base or {}).values() if e.get(metric) is not None]
+                    if base:
+                        bm, bse = mean_stderr(base)
+                        diff = f"{mean - bm:+.2f} ± {math.hypot(se, bse):.2f}"
+                spread = f"± {se:.2f}" if len(values) > 1 else "(one seed)"
                 seed_list = ", ".join(f"{s}: {v:.2f}" for s, v in values.items())
                 rows.append(
-                    f"| {setting} | {generation} ({env_steps:.1f} M) | {len(values)} "
-                    f"| {mean:.2f} ± {se:.2f} | {seed_list} | {diff} |"
+                    f"| {setting} | {generation} ({env_steps / 1e6:.1f} M) | {len(values)} "
+                    f"| {mean:.2f} {spread} | {seed_list} | {diff} |"
                 )
         if rows:
             print(f"\n{metric}\n\n| setting | generation (env steps) | seeds | mean ± s.e. | each seed | difference |")
