@@ -8,23 +8,30 @@
 #   tools/bench_interleaved.sh BASE_SHES NEW_SHES [ROUNDS] [TRAIN_RUNS]
 # e.g. PATH=target/venv/bin:$PATH tools/bench_interleaved.sh /tmp/shes-base target/release/shes 5 2
 set -euo pipefail
-base=$1 new=$2 rounds=${3:-5} train_runs=${4:-0}
+usage="usage: $0 BASE_SHES NEW_SHES [ROUNDS] [TRAIN_RUNS]"
+base=${1:?$usage} new=${2:?$usage} rounds=${3:-5} train_runs=${4:-0}
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
+# A bench that fails stops the script, with its error on stderr.
+bench() {
+  local result
+  result=$("$@" 2> "$out/stderr") || { cat "$out/stderr" >&2; exit 1; }
+  echo "$result"
+}
 for r in $(seq 1 "$rounds"); do
   for b in base new; do
     bin=${!b}
-    printf '{"what":"physics","build":"%s","round":%d,"result":%s}\n' "$b" "$r" \
-      "$("$bin" bench physics --json 2>/dev/null)"
-    printf '{"what":"rollout","build":"%s","round":%d,"result":%s}\n' "$b" "$r" \
-      "$("$bin" bench rollout --runs 3 --json 2>/dev/null)"
+    physics=$(bench "$bin" bench physics --json)
+    printf '{"what":"physics","build":"%s","round":%d,"result":%s}\n' "$b" "$r" "$physics"
+    rollout=$(bench "$bin" bench rollout --runs 3 --json)
+    printf '{"what":"rollout","build":"%s","round":%d,"result":%s}\n' "$b" "$r" "$rollout"
   done
 done
 for r in $(seq 1 "$train_runs"); do
   for b in base new; do
     bin=${!b}
     rm -rf "$out/$b"
-    "$bin" train --generations 3 --out "$out/$b" --quiet > /dev/null 2>&1
+    bench "$bin" train --generations 3 --out "$out/$b" --quiet > /dev/null
     walls=$(python3 -c "import json,sys; print(json.dumps([json.loads(l)['wall_s'] for l in open(sys.argv[1]) if 'wall_s' in l]))" "$out/$b/metrics.jsonl")
     printf '{"what":"train","build":"%s","round":%d,"generation_wall_s":%s}\n' "$b" "$r" "$walls"
   done
