@@ -184,6 +184,11 @@ fn bench_mlp_and_es_print_their_figures() {
     assert!(result.status.success());
     let v: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
     assert!(v["mlp_forward_us"].as_f64().unwrap() > 0.0);
+    assert!(v["primitive_forward_us"].as_f64().unwrap() > 0.0);
+    assert_eq!(
+        v["primitive_shape"],
+        serde_json::json!([32, 256, 256, 256, 8])
+    );
     let result = shes()
         .args(["bench", "es", "--json", "--runs", "1"])
         .output()

@@ -219,42 +219,60 @@ pub struct MlpBench {
     pub mlp_shape: Vec<usize>,
     /// Microseconds per forward pass (median of the runs), one thread.
     pub mlp_forward_us: f64,
+    /// The default primitive's shape (its inputs with the robot-only
+    /// observation, [`crate::policy::DEFAULT_HIDDEN`]), whose weights
+    /// (555 KiB) outgrow a 512 KiB L2 cache, where the shape above (296 KiB)
+    /// fits.
+    pub primitive_shape: Vec<usize>,
+    pub primitive_forward_us: f64,
 }
 
 /// The policy of the benches: 30 inputs, 256 × 256 (OpenAI's S-ES shape, the
 /// one the README's figures were measured on), 8 torques; its parameters and
 /// an input.
 pub fn mlp_fixture() -> (crate::policy::Mlp, Vec<f32>, Vec<f32>) {
-    let mlp = crate::policy::Mlp::new(30, &[256, 256], 8, 30.0);
+    mlp_fixture_shaped(30, &[256, 256])
+}
+
+fn mlp_fixture_shaped(inputs: usize, hidden: &[usize]) -> (crate::policy::Mlp, Vec<f32>, Vec<f32>) {
+    let mlp = crate::policy::Mlp::new(inputs, hidden, 8, 30.0);
     let params = mlp.init(crate::policy::Init::Normc, 1);
-    let input = (0..30).map(|i| (i as f32 * 0.1).sin()).collect();
+    let input = (0..inputs).map(|i| (i as f32 * 0.1).sin()).collect();
     (mlp, params, input)
 }
 
-/// Times the 30 → 256 → 256 → 8 forward pass.
+/// Times the 30 → 256 → 256 → 8 forward pass, and the default primitive's
+/// (3 + 29 robot values → 256 × 3 → 8).
 pub fn mlp(runs: usize) -> MlpBench {
-    let (mlp, params, input) = mlp_fixture();
-    let mut scratch = mlp.scratch();
-    let mut out = [0.0f32; 8];
-    let calls = 20_000;
-    let per_call: Vec<f64> = (0..runs)
-        .map(|_| {
-            let start = Instant::now();
-            for _ in 0..calls {
-                mlp.forward(
-                    std::hint::black_box(&params),
-                    std::hint::black_box(&input),
-                    &mut scratch,
-                    &mut out,
-                );
-                std::hint::black_box(&out);
-            }
-            start.elapsed().as_secs_f64() * 1e6 / calls as f64
-        })
-        .collect();
+    let time = |(mlp, params, input): (crate::policy::Mlp, Vec<f32>, Vec<f32>)| {
+        let mut scratch = mlp.scratch();
+        let mut out = [0.0f32; 8];
+        let calls = 20_000;
+        let per_call: Vec<f64> = (0..runs)
+            .map(|_| {
+                let start = Instant::now();
+                for _ in 0..calls {
+                    mlp.forward(
+                        std::hint::black_box(&params),
+                        std::hint::black_box(&input),
+                        &mut scratch,
+                        &mut out,
+                    );
+                    std::hint::black_box(&out);
+                }
+                start.elapsed().as_secs_f64() * 1e6 / calls as f64
+            })
+            .collect();
+        (mlp.sizes().to_vec(), median(&per_call))
+    };
+    let (mlp_shape, mlp_forward_us) = time(mlp_fixture());
+    let (primitive_shape, primitive_forward_us) =
+        time(mlp_fixture_shaped(3 + 29, &crate::policy::DEFAULT_HIDDEN));
     MlpBench {
-        mlp_shape: vec![30, 256, 256, 8],
-        mlp_forward_us: median(&per_call),
+        mlp_shape,
+        mlp_forward_us,
+        primitive_shape,
+        primitive_forward_us,
     }
 }
 

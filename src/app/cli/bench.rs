@@ -191,9 +191,16 @@ fn bench_mlp(args: &BenchArgs, report: &mut Report) -> Result<()> {
     let (json, runs) = (args.json, args.runs);
     let b = crate::app::bench::mlp(runs);
     if !json {
+        let shape = |s: &[usize]| s.iter().map(usize::to_string).collect::<Vec<_>>().join("-");
         say!(
-            "mlp forward 30-256-256-8: {:.2} µs (median of {runs} runs of 20,000 calls, 1 thread)",
+            "mlp forward {}: {:.2} µs (median of {runs} runs of 20,000 calls, 1 thread)",
+            shape(&b.mlp_shape),
             b.mlp_forward_us
+        );
+        say!(
+            "mlp forward {} (the default primitive): {:.2} µs",
+            shape(&b.primitive_shape),
+            b.primitive_forward_us
         );
     }
     extend(report, &b)?;
