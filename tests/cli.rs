@@ -176,7 +176,7 @@ fn bench_physics_prints_json() {
 }
 
 #[test]
-fn bench_mlp_and_es_print_their_figures() {
+fn bench_mlp_rollout_and_es_print_their_figures() {
     let result = shes()
         .args(["bench", "mlp", "--json", "--runs", "1"])
         .output()
@@ -189,6 +189,18 @@ fn bench_mlp_and_es_print_their_figures() {
         v["primitive_shape"],
         serde_json::json!([32, 256, 256, 256, 8])
     );
+    let result = shes()
+        .args(["bench", "rollout", "--json", "--runs", "1"])
+        .env("SHES_NO_MUJOCO", "1")
+        .output()
+        .unwrap();
+    assert!(result.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    assert!(v["rollout_1thread_env_steps_per_s"].as_f64().unwrap() > 0.0);
+    assert!(v["rollout_thread_scaling"].as_f64().unwrap() > 0.0);
+    // Without MuJoCo, no ratio and no MuJoCo figures.
+    assert!(v.get("rollout_1thread_to_mujoco").is_none());
+    assert!(v.get("mujoco_runs_env_steps_per_s").is_none());
     let result = shes()
         .args(["bench", "es", "--json", "--runs", "1"])
         .output()

@@ -113,12 +113,7 @@ pub fn physics(
 ) -> Result<PhysicsBench> {
     let controls = random_controls(model, steps, 1);
     time_physics(model, config, &controls[..steps.min(200)]); // warm up
-    // SHES_NO_MUJOCO skips the comparison (tests need no Python); a short
-    // first call finds out whether MuJoCo is there at all.
-    let mujoco_version = match std::env::var_os("SHES_NO_MUJOCO") {
-        None => mujoco_bench(200).ok().map(|m| m.version),
-        Some(_) => None,
-    };
+    let mujoco_version = mujoco_version();
     let with_mujoco = mujoco_version.is_some();
     let mut runs_env_steps_per_s = Vec::with_capacity(runs);
     let mut mujoco_runs = Vec::with_capacity(runs);
@@ -131,12 +126,8 @@ pub fn physics(
             mujoco_runs.push(m.env_steps_per_s);
         }
     }
-    let paired = mujoco_runs.len() == runs;
-    let ratios: Vec<f64> = runs_env_steps_per_s
-        .iter()
-        .zip(&mujoco_runs)
-        .map(|(ours, theirs)| ours / theirs)
-        .collect();
+    let ratio_to_mujoco = paired_ratio(&runs_env_steps_per_s, &mujoco_runs);
+    let paired = ratio_to_mujoco.is_some();
     Ok(PhysicsBench {
         physics_env_steps_per_s: median(&runs_env_steps_per_s),
         runs_env_steps_per_s,
@@ -146,7 +137,28 @@ pub fn physics(
         mujoco_env_steps_per_s: paired.then(|| median(&mujoco_runs)),
         mujoco_version: mujoco_version.filter(|_| paired),
         mujoco_runs_env_steps_per_s: if paired { mujoco_runs } else { Vec::new() },
-        ratio_to_mujoco: paired.then(|| median(&ratios)),
+        ratio_to_mujoco,
+    })
+}
+
+/// Which MuJoCo the benches compare with: `None` when `SHES_NO_MUJOCO` is
+/// set (tests need no Python) or `tools/mujoco_bench.py` cannot run. The
+/// short first run that finds out also warms MuJoCo up.
+fn mujoco_version() -> Option<String> {
+    match std::env::var_os("SHES_NO_MUJOCO") {
+        None => mujoco_bench(200).ok().map(|m| m.version),
+        Some(_) => None,
+    }
+}
+
+/// The median of ours / MuJoCo's, run by run, each of ours paired with the
+/// MuJoCo run taken right after it, so that the load of a shared machine,
+/// which drifts over seconds, weighs on both sides alike. `None` unless
+/// every run has its pair.
+fn paired_ratio(ours: &[f64], theirs: &[f64]) -> Option<f64> {
+    (!ours.is_empty() && ours.len() == theirs.len()).then(|| {
+        let ratios: Vec<f64> = ours.iter().zip(theirs).map(|(a, b)| a / b).collect();
+        median(&ratios)
     })
 }
 
@@ -472,6 +484,19 @@ pub struct RolloutBench {
     pub rollout_thread_scaling: f64,
     pub rollout_policies: usize,
     pub rollout_episode_steps: u64,
+    /// MuJoCo's bare physics (tools/mujoco_bench.py, 5,000 env steps) run
+    /// right after each one-thread generation, in run order, when `import
+    /// mujoco` works.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub mujoco_runs_env_steps_per_s: Vec<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mujoco_version: Option<String>,
+    /// One thread's generations over MuJoCo's bare physics, paired run by
+    /// run (see [`PhysicsBench::ratio_to_mujoco`]): the bar of a whole
+    /// rollout, networks and scene included, against MuJoCo stepping the
+    /// robot alone.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rollout_1thread_to_mujoco: Option<f64>,
 }
 
 /// Times `runs` SHES generations on 1 and on 2 threads: 32 rollouts of one
@@ -493,36 +518,74 @@ pub fn rollout(model: &RobotModel, runs: usize) -> Result<RolloutBench> {
     let cancel = AtomicBool::new(false);
     let learner = crate::train::learner::build(&resolved, &world)?;
     let noise = crate::es::NoiseTable::new(resolved.es.noise_table_size, resolved.es.noise_seed);
-    let rate = |threads: usize| -> Result<f64> {
+    // Each generation's env steps/s on `threads` threads, `after_each` run
+    // after each generation.
+    let rates = |threads: usize, after_each: &mut dyn FnMut()| -> Result<Vec<f64>> {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()?;
         let mut state = learner.initial_state();
-        let mut rates = Vec::new();
-        pool.install(|| {
-            for _ in 0..runs {
-                let start = Instant::now();
-                let (next, m) = step(
-                    learner.as_ref(),
-                    &Threads::default(),
-                    &state,
-                    &noise,
-                    &cancel,
-                )
+        let mut rates = Vec::with_capacity(runs);
+        for _ in 0..runs {
+            let start = Instant::now();
+            let (next, m) = pool
+                .install(|| {
+                    step(
+                        learner.as_ref(),
+                        &Threads::default(),
+                        &state,
+                        &noise,
+                        &cancel,
+                    )
+                })
                 .expect("not cancelled");
-                rates.push(m.generation_env_steps as f64 / start.elapsed().as_secs_f64());
-                state = next;
-            }
-        });
-        Ok(median(&rates))
+            rates.push(m.generation_env_steps as f64 / start.elapsed().as_secs_f64());
+            state = next;
+            after_each();
+        }
+        Ok(rates)
     };
-    let one = rate(1)?;
-    let two = rate(2)?;
+    let mujoco_version = mujoco_version();
+    let mut mujoco_runs = Vec::with_capacity(runs);
+    let warm_up = random_controls(model, 500, 1);
+    let one = rates(1, &mut || {
+        if mujoco_version.is_some()
+            && let Ok(m) = mujoco_bench(5000)
+        {
+            mujoco_runs.push(m.env_steps_per_s);
+            // As in `physics`: the run right after MuJoCo's would start cold.
+            time_physics(model, &PhysicsConfig::default(), &warm_up);
+        }
+    })?;
+    let two = median(&rates(2, &mut || {})?);
+    let rollout_1thread_to_mujoco = paired_ratio(&one, &mujoco_runs);
+    let paired = rollout_1thread_to_mujoco.is_some();
+    let one = median(&one);
     Ok(RolloutBench {
         rollout_1thread_env_steps_per_s: one,
         rollout_2threads_env_steps_per_s: two,
         rollout_thread_scaling: two / one,
         rollout_policies: config.policies,
         rollout_episode_steps: config.episode_steps,
+        mujoco_runs_env_steps_per_s: if paired { mujoco_runs } else { Vec::new() },
+        mujoco_version: mujoco_version.filter(|_| paired),
+        rollout_1thread_to_mujoco,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::paired_ratio;
+
+    #[test]
+    fn a_ratio_needs_every_run_paired() {
+        // Run by run 2.0, 1.0 and 0.5: the median is the middle one, not
+        // the ratio of the medians (2.0 / 2.0 = 1.0 here by chance too).
+        assert_eq!(paired_ratio(&[4.0, 2.0, 1.0], &[2.0, 2.0, 2.0]), Some(1.0));
+        assert_eq!(paired_ratio(&[3.0, 9.0, 1.0], &[1.0, 3.0, 2.0]), Some(3.0));
+        // A MuJoCo run that failed, or none at all: no ratio.
+        assert_eq!(paired_ratio(&[4.0, 2.0], &[2.0]), None);
+        assert_eq!(paired_ratio(&[4.0], &[]), None);
+        assert_eq!(paired_ratio(&[], &[]), None);
+    }
 }
