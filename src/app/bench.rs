@@ -579,9 +579,10 @@ mod tests {
 
     #[test]
     fn a_ratio_needs_every_run_paired() {
-        // Run by run 2.0, 1.0 and 0.5: the median is the middle one, not
-        // the ratio of the medians (2.0 / 2.0 = 1.0 here by chance too).
+        // Ratios 2.0, 1.0 and 0.5: their median.
         assert_eq!(paired_ratio(&[4.0, 2.0, 1.0], &[2.0, 2.0, 2.0]), Some(1.0));
+        // Ratios 3.0, 3.0 and 0.5: their median, not the ratio of the
+        // medians (3.0 / 2.0).
         assert_eq!(paired_ratio(&[3.0, 9.0, 1.0], &[1.0, 3.0, 2.0]), Some(3.0));
         // A MuJoCo run that failed, or none at all: no ratio.
         assert_eq!(paired_ratio(&[4.0, 2.0], &[2.0]), None);
