@@ -200,7 +200,7 @@ fn bench_mlp_rollout_and_es_print_their_figures() {
     assert!(v["rollout_thread_scaling"].as_f64().unwrap() > 0.0);
     // Without MuJoCo, no ratio and no MuJoCo figures.
     assert!(v.get("rollout_1thread_to_mujoco").is_none());
-    assert!(v.get("mujoco_runs_env_steps_per_s").is_none());
+    assert!(v.get("rollout_mujoco_runs_env_steps_per_s").is_none());
     let result = shes()
         .args(["bench", "es", "--json", "--runs", "1"])
         .output()

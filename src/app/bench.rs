@@ -486,11 +486,13 @@ pub struct RolloutBench {
     pub rollout_episode_steps: u64,
     /// MuJoCo's bare physics (tools/mujoco_bench.py, 5,000 env steps) run
     /// right after each one-thread generation, in run order, when `import
-    /// mujoco` works.
+    /// mujoco` works; kept only when every generation got its run. Named
+    /// apart from [`PhysicsBench`]'s, since `bench all --json` prints both
+    /// in one object.
     #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub mujoco_runs_env_steps_per_s: Vec<f64>,
+    pub rollout_mujoco_runs_env_steps_per_s: Vec<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub mujoco_version: Option<String>,
+    pub rollout_mujoco_version: Option<String>,
     /// One thread's generations over MuJoCo's bare physics, paired run by
     /// run (see [`PhysicsBench::ratio_to_mujoco`]): the bar of a whole
     /// rollout, networks and scene included, against MuJoCo stepping the
@@ -500,7 +502,9 @@ pub struct RolloutBench {
 }
 
 /// Times `runs` SHES generations on 1 and on 2 threads: 32 rollouts of one
-/// 200-step Gather episode each, the paper's networks, a 10 M-value table.
+/// 200-step Gather episode each, the paper's networks, a 10 M-value table;
+/// and, when MuJoCo is there, a MuJoCo run after each one-thread generation
+/// to pair it with.
 pub fn rollout(model: &RobotModel, runs: usize) -> Result<RolloutBench> {
     use crate::es::evaluator::{Threads, step};
     use crate::train::TrainConfig;
@@ -548,13 +552,15 @@ pub fn rollout(model: &RobotModel, runs: usize) -> Result<RolloutBench> {
     let mujoco_version = mujoco_version();
     let mut mujoco_runs = Vec::with_capacity(runs);
     let warm_up = random_controls(model, 500, 1);
+    // As in `physics`: a run right after a MuJoCo process starts cold.
+    let warm = || time_physics(model, &PhysicsConfig::default(), &warm_up);
+    warm();
     let one = rates(1, &mut || {
         if mujoco_version.is_some()
             && let Ok(m) = mujoco_bench(5000)
         {
             mujoco_runs.push(m.env_steps_per_s);
-            // As in `physics`: the run right after MuJoCo's would start cold.
-            time_physics(model, &PhysicsConfig::default(), &warm_up);
+            warm();
         }
     })?;
     let two = median(&rates(2, &mut || {})?);
@@ -567,8 +573,8 @@ pub fn rollout(model: &RobotModel, runs: usize) -> Result<RolloutBench> {
         rollout_thread_scaling: two / one,
         rollout_policies: config.policies,
         rollout_episode_steps: config.episode_steps,
-        mujoco_runs_env_steps_per_s: if paired { mujoco_runs } else { Vec::new() },
-        mujoco_version: mujoco_version.filter(|_| paired),
+        rollout_mujoco_runs_env_steps_per_s: if paired { mujoco_runs } else { Vec::new() },
+        rollout_mujoco_version: mujoco_version.filter(|_| paired),
         rollout_1thread_to_mujoco,
     })
 }

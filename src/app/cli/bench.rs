@@ -237,7 +237,9 @@ fn bench_rollout(args: &BenchArgs, report: &mut Report) -> Result<()> {
             b.rollout_2threads_env_steps_per_s,
             b.rollout_thread_scaling
         );
-        if let (Some(ratio), Some(version)) = (b.rollout_1thread_to_mujoco, &b.mujoco_version) {
+        if let (Some(ratio), Some(version)) =
+            (b.rollout_1thread_to_mujoco, &b.rollout_mujoco_version)
+        {
             say!(
                 "  1 thread / MuJoCo's bare physics = {ratio:.2} (MuJoCo {version}, each generation paired with a run of its own)"
             );
