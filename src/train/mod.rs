@@ -434,10 +434,7 @@ impl Run {
         if start_generation >= generations {
             return self.already_there(generations, quiet);
         }
-        let mut metrics = match self.writes {
-            true => Some(open_append(&self.dir.join("metrics.jsonl"))?),
-            false => None,
-        };
+        let metrics = self.writes.then(|| self.dir.join("metrics.jsonl"));
         let per_item = self.learner.episodes_per_item() as u64;
         let per_generation = self.resolved.es.population as u64 * per_item;
         let progress = Progress::new(generations, start_generation, per_generation, quiet);
@@ -472,14 +469,12 @@ impl Run {
                 break;
             };
             self.state = next;
-            let Some(metrics) = metrics.as_mut() else {
+            let Some(metrics) = metrics.as_deref() else {
                 continue;
             };
             let mut line = self.metrics_line(GenerationMetrics::new(&m), &t0, generations);
             line.bits_switch = self.bits_switch.take();
-            writeln!(metrics, "{}", serde_json::to_string(&line)?)
-                .and_then(|_| metrics.flush())
-                .context("cannot write metrics.jsonl")?;
+            append_line(metrics, &serde_json::to_string(&line)?)?;
             if let Some(tb) = tb.as_mut() {
                 tb.append(&serde_json::to_value(&line)?)?;
             }
@@ -577,6 +572,17 @@ impl Run {
         }
         Ok(Outcome::Interrupted)
     }
+}
+
+/// Appends `line` to the file at `path`, opened for this line alone: a file
+/// replaced under a running session (a `git stash` or checkout of a
+/// committed run) takes the next lines, where a handle kept open would
+/// write them into the replaced file, unseen.
+fn append_line(path: &Path, line: &str) -> Result<()> {
+    let mut file = open_append(path)?;
+    writeln!(file, "{line}")
+        .and_then(|_| file.flush())
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// `path` opened for appending (created if missing).
@@ -728,5 +734,22 @@ mod tests {
         assert_eq!(super::civil_from_days(0), (1970, 1, 1));
         assert_eq!(super::civil_from_days(20_799), (2026, 12, 12));
         assert_eq!(super::civil_from_days(11_016), (2000, 2, 29));
+    }
+
+    #[test]
+    fn a_metrics_file_replaced_mid_session_takes_the_next_line() {
+        let dir = std::env::temp_dir().join(format!("shes-append-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("metrics.jsonl");
+        std::fs::write(&path, "").unwrap();
+        super::append_line(&path, "{\"generation\":1}").unwrap();
+        // What `git stash` does to a committed run's file: a new file, by rename.
+        let replacement = dir.join("metrics.jsonl.new");
+        std::fs::write(&replacement, "{\"generation\":1}\n").unwrap();
+        std::fs::rename(&replacement, &path).unwrap();
+        super::append_line(&path, "{\"generation\":2}").unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(text, "{\"generation\":1}\n{\"generation\":2}\n");
     }
 }
