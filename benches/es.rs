@@ -10,6 +10,7 @@ use shes::es::NoiseTable;
 
 fn main() {
     let (mlp, params, input) = mlp_fixture();
+    let params = mlp.pack(&params);
     let mut scratch = mlp.scratch();
     let mut out = [0.0f32; 8];
     time_per_call("mlp_forward_30_256_256_8", 20, || {

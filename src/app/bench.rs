@@ -257,6 +257,7 @@ fn mlp_fixture_shaped(inputs: usize, hidden: &[usize]) -> (crate::policy::Mlp, V
 /// (3 + 29 robot values → 256 × 3 → 8).
 pub fn mlp(runs: usize) -> MlpBench {
     let time = |(mlp, params, input): (crate::policy::Mlp, Vec<f32>, Vec<f32>)| {
+        let params = mlp.pack(&params);
         let mut scratch = mlp.scratch();
         let mut out = [0.0f32; 8];
         let calls = 20_000;

@@ -100,6 +100,7 @@ impl Task for CartPole {
         for v in &mut s {
             *v = rng.random_range(-0.05..0.05);
         }
+        let params = self.policy.pack(params);
         let mut scratch = self.policy.scratch();
         let mut input = [0.0f32; 4];
         let mut force = [0.0f32; 1];
@@ -110,7 +111,7 @@ impl Task for CartPole {
             }
             ctx.obs_norm.apply(&s, &mut input);
             self.policy
-                .forward(params, &input, &mut scratch, &mut force);
+                .forward(&params, &input, &mut scratch, &mut force);
             let f = force[0] + ctx.action_noise * standard_normal(&mut rng);
             let [x, x_dot, th, th_dot] = s;
             let (sin, cos) = (libm::sinf(th), libm::cosf(th)); // portable: same bits everywhere

@@ -35,7 +35,7 @@ use crate::env::episode::{self, Agent, EpisodeEnd};
 use crate::env::goal::{REACH_RADIUS, bearing_inputs, progress, walk_reward};
 use crate::env::{Env, distance_2d};
 use crate::es::Tally;
-use crate::policy::{Init, Mlp, MlpScratch, ObsNorm, ObsStats};
+use crate::policy::{Init, Mlp, MlpScratch, ObsNorm, ObsStats, PackedParams};
 
 /// Inputs the goal encoding adds in front of the env observation.
 pub const GOAL_INPUTS: usize = 3;
@@ -217,8 +217,8 @@ pub struct EpisodeOutcome {
 
 /// Parameters and frozen statistics of both networks.
 pub struct Policies<'a> {
-    pub controller: &'a [f32],
-    pub primitive: &'a [f32],
+    pub controller: &'a PackedParams,
+    pub primitive: &'a PackedParams,
     pub controller_norm: &'a ObsNorm,
     pub primitive_norm: &'a ObsNorm,
 }

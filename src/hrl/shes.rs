@@ -25,7 +25,7 @@ use crate::es::noise::{NoiseTable, derive_seed};
 use crate::es::work::{Outcome, Perturbation, WorkItem};
 use crate::es::{EsConfig, EsState, Strategy};
 use crate::field_error::FieldError;
-use crate::policy::ObsStats;
+use crate::policy::{ObsStats, PackedParams};
 
 /// The co-evolution: the hierarchy's shape, the ES settings of each
 /// network (the same but for the learning rate), and how to make an env.
@@ -166,6 +166,7 @@ impl<F: Fn() -> Box<dyn Env> + Sync> Method for Shes<F> {
             env: (self.make_env)(),
             scratch: Scratch::new(&self.hierarchy),
             params: [Vec::new(), Vec::new()],
+            packed: Default::default(),
         })
     }
 
@@ -205,12 +206,14 @@ impl<F: Fn() -> Box<dyn Env> + Sync> Method for Shes<F> {
     }
 }
 
-/// A thread's env, buffers and perturbed parameters.
+/// A thread's env, buffers and perturbed parameters (flat, then packed for
+/// the forward pass).
 struct ShesWorker<'a, F> {
     shes: &'a Shes<F>,
     env: Box<dyn Env>,
     scratch: Scratch,
     params: [Vec<f32>; 2],
+    packed: [PackedParams; 2],
 }
 
 impl<F: Fn() -> Box<dyn Env> + Sync> Worker for ShesWorker<'_, F> {
@@ -221,12 +224,14 @@ impl<F: Fn() -> Box<dyn Env> + Sync> Worker for ShesWorker<'_, F> {
         cancel: &AtomicBool,
     ) -> Option<Outcome> {
         let (h, config) = (&self.shes.hierarchy, self.shes.config());
+        let networks = [&h.controller, &h.primitive];
         for (n, params) in self.params.iter_mut().enumerate() {
             generation.perturbed(n, item.perturbations[n], config.sigma, params);
+            networks[n].pack_into(params, &mut self.packed[n]);
         }
         let policies = Policies {
-            controller: &self.params[0],
-            primitive: &self.params[1],
+            controller: &self.packed[0],
+            primitive: &self.packed[1],
             controller_norm: &generation.norms[0],
             primitive_norm: &generation.norms[1],
         };

@@ -4,9 +4,15 @@
 //! values (row i holds input i's weights to every output), then the
 //! `outputs` biases. Every layer, the output one too, ends in tanh; the
 //! output is then multiplied by `output_scale` (the action range, ±30 for
-//! the Ant's torques). The forward pass accumulates each output in input
-//! order (`y += x_i · W_i`, vectorised across outputs), so its bits do not
-//! depend on the vector width, and it allocates nothing.
+//! the Ant's torques).
+//!
+//! The forward pass reads the parameters repacked ([`Mlp::pack`]): each
+//! layer's outputs in blocks of [`BLOCK`], a block's weights input after
+//! input, contiguous, so that a block's sums stay in registers while its
+//! weights stream through once. Each output is still accumulated from its
+//! bias in input order (`y = (b + x₀w₀) + x₁w₁ + …`), the order of one input
+//! at a time, so the bits depend neither on the vector width nor on the
+//! layout; and the pass allocates nothing.
 
 use rand::{SeedableRng, rngs::Xoshiro256PlusPlus};
 use serde::{Deserialize, Serialize};
@@ -33,6 +39,17 @@ pub enum Init {
     /// OpenAI's starter: every output's incoming weights N(0, 1) scaled to
     /// norm 1 (0.01 on the output layer), biases 0. The outputs start near 0.
     Normc,
+}
+
+/// Outputs a block of the packed layout holds: eight SSE2 registers of sums.
+pub const BLOCK: usize = 32;
+
+/// A network's parameters in the forward pass's layout, from [`Mlp::pack`]:
+/// the same values as the flat vector, each layer's weights reordered block
+/// by block (its biases as they were).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PackedParams {
+    values: Vec<f32>,
 }
 
 /// Reusable buffers for [`Mlp::forward`].
@@ -145,16 +162,49 @@ impl Mlp {
         params
     }
 
-    /// `out = output_scale · tanh(layers(input))`. `params` has
-    /// [`Mlp::num_params`] values, `input` [`Mlp::inputs`], `out` [`Mlp::outputs`].
+    /// `params` (the flat layout) in the forward pass's layout.
+    pub fn pack(&self, params: &[f32]) -> PackedParams {
+        let mut packed = PackedParams::default();
+        self.pack_into(params, &mut packed);
+        packed
+    }
+
+    /// [`Mlp::pack`] into `packed`'s storage (a rollout's buffer, reused).
+    pub fn pack_into(&self, params: &[f32], packed: &mut PackedParams) {
+        assert_eq!(params.len(), self.num_params(), "parameter count");
+        let values = &mut packed.values;
+        values.clear();
+        let mut offset = 0;
+        for w in self.sizes.windows(2) {
+            let (n_in, n_out) = (w[0], w[1]);
+            let weights = &params[offset..offset + n_in * n_out];
+            for block in (0..n_out).step_by(BLOCK) {
+                let width = BLOCK.min(n_out - block);
+                for row in weights.chunks_exact(n_out) {
+                    values.extend_from_slice(&row[block..block + width]);
+                }
+            }
+            offset += n_in * n_out;
+            values.extend_from_slice(&params[offset..offset + n_out]);
+            offset += n_out;
+        }
+    }
+
+    /// `out = output_scale · tanh(layers(input))`. `params` are packed by
+    /// [`Mlp::pack`]; `input` has [`Mlp::inputs`] values, `out` [`Mlp::outputs`].
     pub fn forward(
         &self,
-        params: &[f32],
+        params: &PackedParams,
         input: &[f32],
         scratch: &mut MlpScratch,
         out: &mut [f32],
     ) {
-        debug_assert_eq!(params.len(), self.num_params());
+        let params = params.values.as_slice();
+        assert_eq!(
+            params.len(),
+            self.num_params(),
+            "packed for another network"
+        );
         let MlpScratch { a, b } = scratch;
         a[..input.len()].copy_from_slice(input);
         let mut offset = 0;
@@ -164,36 +214,68 @@ impl Mlp {
             let weights = &params[offset..offset + n_in * n_out];
             let bias = &params[offset + n_in * n_out..offset + n_in * n_out + n_out];
             offset += n_in * n_out + n_out;
-            let y_out = &mut y[..n_out];
-            y_out.copy_from_slice(bias);
-            // Four inputs per pass over y, added left to right: the same sums,
-            // in the same order, as one input at a time, with a quarter of
-            // the loads and stores of y.
-            let mut rows = weights.chunks_exact(4 * n_out);
-            let mut xs = x[..n_in].chunks_exact(4);
-            for (x4, w4) in (&mut xs).zip(&mut rows) {
-                let (w0, rest) = w4.split_at(n_out);
-                let (w1, rest) = rest.split_at(n_out);
-                let (w2, w3) = rest.split_at(n_out);
-                for j in 0..n_out {
-                    y_out[j] =
-                        y_out[j] + x4[0] * w0[j] + x4[1] * w1[j] + x4[2] * w2[j] + x4[3] * w3[j];
-                }
+            let x_in = &x[..n_in];
+            for block in (0..n_out).step_by(BLOCK) {
+                let width = BLOCK.min(n_out - block);
+                let block_weights = &weights[block * n_in..(block + width) * n_in];
+                let sums = &mut y[block..block + width];
+                sums.copy_from_slice(&bias[block..block + width]);
+                accumulate(block_weights, x_in, sums);
             }
-            for (xi, row) in xs
-                .remainder()
-                .iter()
-                .zip(rows.remainder().chunks_exact(n_out))
-            {
-                for (yj, wj) in y_out.iter_mut().zip(row) {
-                    *yj += xi * wj;
-                }
-            }
-            tanh_in_place(y_out);
+            tanh_in_place(&mut y[..n_out]);
             std::mem::swap(&mut x, &mut y);
         }
         for (o, v) in out.iter_mut().zip(x.iter()) {
             *o = v * self.output_scale;
+        }
+    }
+}
+
+/// `sums[k] += x[i] · weights[i · width + k]`, input after input, for a
+/// block of `width = sums.len()` outputs.
+#[inline]
+fn accumulate(weights: &[f32], x: &[f32], sums: &mut [f32]) {
+    debug_assert_eq!(weights.len(), x.len() * sums.len());
+    #[cfg(target_arch = "x86_64")]
+    if let Ok(sums) = <&mut [f32; BLOCK]>::try_from(&mut *sums) {
+        // SAFETY: SSE2 is part of baseline x86-64; the slices' lengths are
+        // checked by the conversion and by `accumulate_block_sse2`.
+        unsafe { accumulate_block_sse2(weights, x, sums) };
+        return;
+    }
+    let width = sums.len();
+    for (xi, row) in x.iter().zip(weights.chunks_exact(width)) {
+        for (s, w) in sums.iter_mut().zip(row) {
+            *s = *s + xi * w;
+        }
+    }
+}
+
+/// [`accumulate`] for a whole block, its 32 sums in eight SSE2 registers
+/// (the portable loop's operations, lane by lane, in its order: `s + x·w`).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+unsafe fn accumulate_block_sse2(weights: &[f32], x: &[f32], sums: &mut [f32; BLOCK]) {
+    use std::arch::x86_64::*;
+    assert_eq!(weights.len(), x.len() * BLOCK);
+    let s = sums.as_mut_ptr();
+    // SAFETY (all the pointer arithmetic): `sums` holds BLOCK values and
+    // `weights` BLOCK per input, as asserted.
+    unsafe {
+        let mut acc = [_mm_setzero_ps(); BLOCK / 4];
+        for (k, a) in acc.iter_mut().enumerate() {
+            *a = _mm_loadu_ps(s.add(4 * k));
+        }
+        let mut w = weights.as_ptr();
+        for &xi in x {
+            let xv = _mm_set1_ps(xi);
+            for (k, a) in acc.iter_mut().enumerate() {
+                *a = _mm_add_ps(*a, _mm_mul_ps(xv, _mm_loadu_ps(w.add(4 * k))));
+            }
+            w = w.add(BLOCK);
+        }
+        for (k, a) in acc.iter().enumerate() {
+            _mm_storeu_ps(s.add(4 * k), *a);
         }
     }
 }
@@ -262,12 +344,49 @@ mod tests {
         let h = layer(&params, &[0.5, -1.0, 2.0], 3, 4);
         let o = layer(&params[3 * 4 + 4..], &h, 4, 2);
         let mut out = [0.0f32; 2];
-        mlp.forward(&params, &x, &mut mlp.scratch(), &mut out);
+        mlp.forward(&mlp.pack(&params), &x, &mut mlp.scratch(), &mut out);
         for k in 0..2 {
             assert!(
                 (f64::from(out[k]) - 2.0 * o[k]).abs() < 1e-5,
                 "{out:?} vs {o:?}"
             );
+        }
+    }
+
+    /// The packed pass gives the bits of the plainest evaluation of the
+    /// flat layout, one input at a time from the bias, over widths with
+    /// whole blocks, a remainder and a block alone.
+    #[test]
+    fn packed_pass_has_the_bits_of_one_input_at_a_time() {
+        let mlp = Mlp::new(5, &[70, 32, 33], 3, 2.0);
+        let params = mlp.init(Init::Glorot, 9);
+        let packed = mlp.pack(&params);
+        let mut scratch = mlp.scratch();
+        for t in 0..20 {
+            let input: Vec<f32> = (0..5)
+                .map(|i| ((t * 5 + i) as f32 * 0.77).sin() * 3.0)
+                .collect();
+            let mut x = input.clone();
+            let mut offset = 0;
+            for w in mlp.sizes().windows(2) {
+                let (n_in, n_out) = (w[0], w[1]);
+                let weights = &params[offset..offset + n_in * n_out];
+                let bias = &params[offset + n_in * n_out..offset + n_in * n_out + n_out];
+                offset += n_in * n_out + n_out;
+                x = (0..n_out)
+                    .map(|j| {
+                        let mut y = bias[j];
+                        for i in 0..n_in {
+                            y = y + x[i] * weights[i * n_out + j];
+                        }
+                        super::super::tanh::tanh(y)
+                    })
+                    .collect();
+            }
+            let mut out = [0.0f32; 3];
+            mlp.forward(&packed, &input, &mut scratch, &mut out);
+            let plain = x.iter().map(|v| (v * 2.0).to_bits()).collect::<Vec<_>>();
+            assert_eq!(out.map(f32::to_bits).to_vec(), plain, "input {t}");
         }
     }
 
@@ -279,7 +398,7 @@ mod tests {
             .collect();
         let mut out = [0.0; 3];
         mlp.forward(
-            &params,
+            &mlp.pack(&params),
             &[1.0, -2.0, 3.0, 4.0],
             &mut mlp.scratch(),
             &mut out,

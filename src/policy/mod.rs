@@ -5,7 +5,7 @@ pub mod mlp;
 pub mod obs_norm;
 pub mod tanh;
 
-pub use mlp::{Init, Mlp, MlpScratch};
+pub use mlp::{Init, Mlp, MlpScratch, PackedParams};
 pub use obs_norm::{ObsNorm, ObsStats};
 
 /// Hidden layer sizes of the default networks: the authors' three of 256

@@ -95,7 +95,7 @@ fn fingerprint_on(physics: PhysicsConfig) -> Fingerprint {
     let mlp = Mlp::new(obs.len(), &[32, 32], n, 30.0);
     let params = mlp.init(Init::Glorot, 1);
     let mut out = vec![0.0f32; n];
-    mlp.forward(&params, &obs, &mut mlp.scratch(), &mut out);
+    mlp.forward(&mlp.pack(&params), &obs, &mut mlp.scratch(), &mut out);
     h.f32s(&out);
     hash_manifolds(&mut h);
     // The noise table's normals (its generator, libm's log), on this

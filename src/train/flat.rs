@@ -5,7 +5,7 @@ use crate::env::episode::{self, Agent, EpisodeEnd};
 use crate::env::{Env, Scenario};
 use crate::es::task::{Episode, EpisodeContext, EpisodeFailure};
 use crate::es::{Tally, Task};
-use crate::policy::{Init, Mlp, MlpScratch, ObsNorm, ObsStats};
+use crate::policy::{Init, Mlp, MlpScratch, ObsNorm, ObsStats, PackedParams};
 
 /// The policy on a scenario's training env (a fresh env per episode).
 pub struct FlatTask {
@@ -31,7 +31,8 @@ impl Task for FlatTask {
         obs: Option<&mut ObsStats>,
     ) -> Result<Episode, EpisodeFailure> {
         let mut env = self.scenario.env(crate::env::Mode::Training);
-        let mut agent = FlatAgent::new(&self.policy, params, ctx.obs_norm, obs);
+        let params = self.policy.pack(params);
+        let mut agent = FlatAgent::new(&self.policy, &params, ctx.obs_norm, obs);
         let end = episode::run(env.as_mut(), &mut agent, ctx.seed, ctx.action_noise, None);
         if end.failed {
             return Err(EpisodeFailure {
@@ -77,7 +78,7 @@ impl FlatForward {
     pub fn run(
         &mut self,
         policy: &Mlp,
-        params: &[f32],
+        params: &PackedParams,
         norm: &ObsNorm,
         obs: &[f32],
         action: &mut [f32],
@@ -90,7 +91,7 @@ impl FlatForward {
 /// The flat policy acting: normalise, forward.
 pub struct FlatAgent<'a> {
     policy: &'a Mlp,
-    params: &'a [f32],
+    params: &'a PackedParams,
     norm: &'a ObsNorm,
     /// Receives every raw observation, when recording.
     sink: Option<&'a mut ObsStats>,
@@ -100,7 +101,7 @@ pub struct FlatAgent<'a> {
 impl<'a> FlatAgent<'a> {
     pub fn new(
         policy: &'a Mlp,
-        params: &'a [f32],
+        params: &'a PackedParams,
         norm: &'a ObsNorm,
         sink: Option<&'a mut ObsStats>,
     ) -> Self {
@@ -134,6 +135,7 @@ pub fn play(
     seed: u64,
     path: Option<&mut Vec<[f64; 2]>>,
 ) -> EpisodeEnd {
-    let mut agent = FlatAgent::new(policy, params, norm, None);
+    let params = policy.pack(params);
+    let mut agent = FlatAgent::new(policy, &params, norm, None);
     episode::run(env, &mut agent, seed, 0.0, path)
 }

@@ -20,7 +20,7 @@ use crate::hrl::{
     GoalSet, Hierarchy, HierarchyAgent, HierarchyEpisode, Policies, PrimitiveObs, Scratch,
     run_episode,
 };
-use crate::policy::{Mlp, ObsNorm};
+use crate::policy::{Mlp, ObsNorm, PackedParams};
 use crate::sim::scene::Scene;
 
 /// Makes a training env of the run's scene.
@@ -75,7 +75,7 @@ pub trait Actor: Send {
 /// The hierarchy, owned, with its episode's goal state.
 struct HierarchyActor {
     hierarchy: Hierarchy,
-    params: [Vec<f32>; 2],
+    params: [PackedParams; 2],
     norms: [ObsNorm; 2],
     scratch: Scratch,
     episode: HierarchyEpisode,
@@ -104,7 +104,7 @@ impl Actor for HierarchyActor {
 /// The flat policy, owned.
 struct FlatActor {
     policy: Mlp,
-    params: Vec<f32>,
+    params: PackedParams,
     norm: ObsNorm,
     forward: flat::FlatForward,
 }
@@ -127,9 +127,14 @@ impl Learner for Shes<EnvFactory> {
         recording: Option<&mut Recording>,
     ) -> (EpisodeEnd, Tally) {
         let (cn, pn) = (state[0].obs.normaliser(), state[1].obs.normaliser());
+        let h = &self.hierarchy;
+        let params = [
+            h.controller.pack(&state[0].theta),
+            h.primitive.pack(&state[1].theta),
+        ];
         let policies = Policies {
-            controller: &state[0].theta,
-            primitive: &state[1].theta,
+            controller: &params[0],
+            primitive: &params[1],
             controller_norm: &cn,
             primitive_norm: &pn,
         };
@@ -159,7 +164,10 @@ impl Learner for Shes<EnvFactory> {
     fn actor(&self, state: &[EsState]) -> Box<dyn Actor> {
         Box::new(HierarchyActor {
             hierarchy: self.hierarchy.clone(),
-            params: [state[0].theta.clone(), state[1].theta.clone()],
+            params: [
+                self.hierarchy.controller.pack(&state[0].theta),
+                self.hierarchy.primitive.pack(&state[1].theta),
+            ],
             norms: [state[0].obs.normaliser(), state[1].obs.normaliser()],
             scratch: Scratch::new(&self.hierarchy),
             episode: HierarchyEpisode::default(),
@@ -211,7 +219,7 @@ impl Learner for FlatEs<FlatTask> {
     fn actor(&self, state: &[EsState]) -> Box<dyn Actor> {
         Box::new(FlatActor {
             policy: self.task.policy.clone(),
-            params: state[0].theta.clone(),
+            params: self.task.policy.pack(&state[0].theta),
             norm: state[0].obs.normaliser(),
             forward: flat::FlatForward::new(&self.task.policy),
         })
