@@ -215,7 +215,8 @@ pub struct EpisodeOutcome {
     pub tally: Tally,
 }
 
-/// Parameters and frozen statistics of both networks.
+/// Parameters (packed for the forward pass) and frozen statistics of both
+/// networks.
 pub struct Policies<'a> {
     pub controller: &'a PackedParams,
     pub primitive: &'a PackedParams,

@@ -7,7 +7,7 @@
 //! the Ant's torques).
 //!
 //! The forward pass reads the parameters repacked ([`Mlp::pack`]): each
-//! layer's outputs in blocks of [`BLOCK`], a block's weights input after
+//! layer's outputs in blocks of 32, a block's weights input after
 //! input, contiguous, so that a block's sums stay in registers while its
 //! weights stream through once. Each output is still accumulated from its
 //! bias in input order (`y = (b + x₀w₀) + x₁w₁ + …`), the order of one input
@@ -42,7 +42,7 @@ pub enum Init {
 }
 
 /// Outputs a block of the packed layout holds: eight SSE2 registers of sums.
-pub const BLOCK: usize = 32;
+const BLOCK: usize = 32;
 
 /// A network's parameters in the forward pass's layout, from [`Mlp::pack`]:
 /// the same values as the flat vector, each layer's weights reordered block
@@ -238,15 +238,14 @@ fn accumulate(weights: &[f32], x: &[f32], sums: &mut [f32]) {
     debug_assert_eq!(weights.len(), x.len() * sums.len());
     #[cfg(target_arch = "x86_64")]
     if let Ok(sums) = <&mut [f32; BLOCK]>::try_from(&mut *sums) {
-        // SAFETY: SSE2 is part of baseline x86-64; the slices' lengths are
-        // checked by the conversion and by `accumulate_block_sse2`.
-        unsafe { accumulate_block_sse2(weights, x, sums) };
+        // SSE2 is part of baseline x86-64: no feature to detect.
+        accumulate_block_sse2(weights, x, sums);
         return;
     }
     let width = sums.len();
     for (xi, row) in x.iter().zip(weights.chunks_exact(width)) {
         for (s, w) in sums.iter_mut().zip(row) {
-            *s = *s + xi * w;
+            *s += xi * w;
         }
     }
 }
@@ -255,27 +254,29 @@ fn accumulate(weights: &[f32], x: &[f32], sums: &mut [f32]) {
 /// (the portable loop's operations, lane by lane, in its order: `s + x·w`).
 #[cfg(target_arch = "x86_64")]
 #[inline]
-unsafe fn accumulate_block_sse2(weights: &[f32], x: &[f32], sums: &mut [f32; BLOCK]) {
+fn accumulate_block_sse2(weights: &[f32], x: &[f32], sums: &mut [f32; BLOCK]) {
     use std::arch::x86_64::*;
     assert_eq!(weights.len(), x.len() * BLOCK);
-    let s = sums.as_mut_ptr();
-    // SAFETY (all the pointer arithmetic): `sums` holds BLOCK values and
-    // `weights` BLOCK per input, as asserted.
+    // SAFETY: SSE2 is part of baseline x86-64 (the intrinsics' target
+    // feature), and every load and store reads or writes an array of four.
     unsafe {
+        let load = |values: &[f32]| -> __m128 {
+            let four: &[f32; 4] = values.try_into().expect("four values");
+            _mm_loadu_ps(four.as_ptr())
+        };
         let mut acc = [_mm_setzero_ps(); BLOCK / 4];
-        for (k, a) in acc.iter_mut().enumerate() {
-            *a = _mm_loadu_ps(s.add(4 * k));
+        for (a, s) in acc.iter_mut().zip(sums.chunks_exact(4)) {
+            *a = load(s);
         }
-        let mut w = weights.as_ptr();
-        for &xi in x {
+        for (&xi, row) in x.iter().zip(weights.chunks_exact(BLOCK)) {
             let xv = _mm_set1_ps(xi);
-            for (k, a) in acc.iter_mut().enumerate() {
-                *a = _mm_add_ps(*a, _mm_mul_ps(xv, _mm_loadu_ps(w.add(4 * k))));
+            for (a, w) in acc.iter_mut().zip(row.chunks_exact(4)) {
+                *a = _mm_add_ps(*a, _mm_mul_ps(xv, load(w)));
             }
-            w = w.add(BLOCK);
         }
-        for (k, a) in acc.iter().enumerate() {
-            _mm_storeu_ps(s.add(4 * k), *a);
+        for (a, s) in acc.iter().zip(sums.chunks_exact_mut(4)) {
+            let four: &mut [f32; 4] = s.try_into().expect("four values");
+            _mm_storeu_ps(four.as_mut_ptr(), *a);
         }
     }
 }
@@ -377,7 +378,7 @@ mod tests {
                     .map(|j| {
                         let mut y = bias[j];
                         for i in 0..n_in {
-                            y = y + x[i] * weights[i * n_out + j];
+                            y += x[i] * weights[i * n_out + j];
                         }
                         super::super::tanh::tanh(y)
                     })

@@ -152,16 +152,16 @@ fn file_of(run: &Path) -> Result<PathBuf> {
     Ok(dir.join(format!("events.out.tfevents.{}.shes", unix_time() as u64)))
 }
 
-/// Appends one event per generation to a run's event file.
+/// Appends one event per generation to a run's event file, opened for each
+/// event (as `metrics.jsonl` for each line): a file replaced under a
+/// running session takes the next events.
 pub struct Writer {
-    file: std::fs::File,
     path: PathBuf,
 }
 
 impl Writer {
     /// Rewrites the run's event file from its `metrics.jsonl` (its wall
-    /// times spaced by each generation's `wall_s`, ending now) and opens it
-    /// to append.
+    /// times spaced by each generation's `wall_s`, ending now), to append to.
     pub fn rebuild(run: &Path) -> Result<Writer> {
         let path = file_of(run)?;
         let metrics = std::fs::read_to_string(run.join("metrics.jsonl")).unwrap_or_default();
@@ -176,7 +176,7 @@ impl Writer {
             let mut held: Vec<u64> = events.iter().map(|e| e.0).collect();
             held.dedup();
             if held == steps {
-                return Writer::append_to(path);
+                return Ok(Writer { path });
             }
         }
         let total: f64 = lines.iter().filter_map(|l| l["wall_s"].as_f64()).sum();
@@ -192,15 +192,7 @@ impl Writer {
         std::fs::create_dir_all(run.join(DIR))
             .with_context(|| format!("cannot create {}", run.join(DIR).display()))?;
         crate::fsutil::write_atomically(&path, &bytes)?;
-        Writer::append_to(path)
-    }
-
-    fn append_to(path: PathBuf) -> Result<Writer> {
-        let file = std::fs::OpenOptions::new()
-            .append(true)
-            .open(&path)
-            .with_context(|| format!("cannot open {}", path.display()))?;
-        Ok(Writer { file, path })
+        Ok(Writer { path })
     }
 
     /// Appends `line` (a metrics line) as of now.
@@ -210,9 +202,11 @@ impl Writer {
         };
         let mut bytes = Vec::new();
         record(&mut bytes, &event(unix_time(), step, Some(&values)));
-        self.file
-            .write_all(&bytes)
-            .and_then(|_| self.file.flush())
+        std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&self.path)
+            .and_then(|mut file| file.write_all(&bytes).and_then(|_| file.flush()))
             .with_context(|| format!("cannot write {}", self.path.display()))
     }
 }
