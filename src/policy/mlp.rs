@@ -200,11 +200,7 @@ impl Mlp {
         out: &mut [f32],
     ) {
         let params = params.values.as_slice();
-        assert_eq!(
-            params.len(),
-            self.num_params(),
-            "packed for another network"
-        );
+        assert_eq!(params.len(), self.num_params(), "parameter count");
         let MlpScratch { a, b } = scratch;
         a[..input.len()].copy_from_slice(input);
         let mut offset = 0;
