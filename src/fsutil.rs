@@ -36,6 +36,21 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     Ok(())
 }
 
+/// Appends `bytes` to `path` (created if missing), opened for this write
+/// alone: a file replaced under a running session (a `git stash` or
+/// checkout of a committed run) takes the next writes, where a handle kept
+/// open would put them into the replaced file, unseen. The error names the
+/// file.
+pub fn append(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    use anyhow::Context;
+    std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .and_then(|mut file| file.write_all(bytes).and_then(|_| file.flush()))
+        .with_context(|| format!("cannot write {}", path.display()))
+}
+
 /// The text of `path`; the error names the file.
 pub fn read_text(path: &Path) -> anyhow::Result<String> {
     use anyhow::Context;
@@ -51,6 +66,22 @@ pub fn read_bytes(path: &Path) -> anyhow::Result<Vec<u8>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_file_replaced_between_appends_takes_the_next_one() {
+        let dir = std::env::temp_dir().join(format!("shes-append-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("metrics.jsonl");
+        append(&path, b"1\n").unwrap();
+        // What `git stash` does to a committed run's file: a new file, by rename.
+        let replacement = dir.join("metrics.jsonl.new");
+        std::fs::write(&replacement, "1\n").unwrap();
+        std::fs::rename(&replacement, &path).unwrap();
+        append(&path, b"2\n").unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(text, "1\n2\n");
+    }
 
     #[test]
     fn a_failed_write_keeps_the_old_file() {

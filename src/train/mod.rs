@@ -37,7 +37,7 @@ pub mod sweep;
 pub mod tensorboard;
 pub mod trained;
 
-use std::io::{IsTerminal, Write};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -474,7 +474,11 @@ impl Run {
             };
             let mut line = self.metrics_line(GenerationMetrics::new(&m), &t0, generations);
             line.bits_switch = self.bits_switch.take();
-            append_line(metrics, &serde_json::to_string(&line)?)?;
+            // Opened for each line (see `fsutil::append`).
+            crate::fsutil::append(
+                metrics,
+                format!("{}\n", serde_json::to_string(&line)?).as_bytes(),
+            )?;
             if let Some(tb) = tb.as_mut() {
                 tb.append(&serde_json::to_value(&line)?)?;
             }
@@ -496,7 +500,7 @@ impl Run {
     fn already_there(&self, generations: u64, quiet: bool) -> Result<Outcome> {
         if self.writes && !self.dir.join("checkpoints/latest.ckpt").exists() {
             self.checkpoint()?;
-            open_append(&self.dir.join("metrics.jsonl"))?;
+            crate::fsutil::append(&self.dir.join("metrics.jsonl"), b"")?;
             plot::write(&self.dir)?;
         }
         if !quiet {
@@ -572,26 +576,6 @@ impl Run {
         }
         Ok(Outcome::Interrupted)
     }
-}
-
-/// Appends `line` to the file at `path`, opened for this line alone: a file
-/// replaced under a running session (a `git stash` or checkout of a
-/// committed run) takes the next lines, where a handle kept open would
-/// write them into the replaced file, unseen.
-fn append_line(path: &Path, line: &str) -> Result<()> {
-    let mut file = open_append(path)?;
-    writeln!(file, "{line}")
-        .and_then(|_| file.flush())
-        .with_context(|| format!("cannot write {}", path.display()))
-}
-
-/// `path` opened for appending (created if missing).
-fn open_append(path: &Path) -> Result<std::fs::File> {
-    std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(path)
-        .with_context(|| format!("cannot open {}", path.display()))
 }
 
 /// A progress bar on a terminal, plain lines otherwise, nothing if quiet.
@@ -734,22 +718,5 @@ mod tests {
         assert_eq!(super::civil_from_days(0), (1970, 1, 1));
         assert_eq!(super::civil_from_days(20_799), (2026, 12, 12));
         assert_eq!(super::civil_from_days(11_016), (2000, 2, 29));
-    }
-
-    #[test]
-    fn a_metrics_file_replaced_mid_session_takes_the_next_line() {
-        let dir = std::env::temp_dir().join(format!("shes-append-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("metrics.jsonl");
-        std::fs::write(&path, "").unwrap();
-        super::append_line(&path, "{\"generation\":1}").unwrap();
-        // What `git stash` does to a committed run's file: a new file, by rename.
-        let replacement = dir.join("metrics.jsonl.new");
-        std::fs::write(&replacement, "{\"generation\":1}\n").unwrap();
-        std::fs::rename(&replacement, &path).unwrap();
-        super::append_line(&path, "{\"generation\":2}").unwrap();
-        let text = std::fs::read_to_string(&path).unwrap();
-        std::fs::remove_dir_all(&dir).unwrap();
-        assert_eq!(text, "{\"generation\":1}\n{\"generation\":2}\n");
     }
 }

@@ -13,7 +13,6 @@
 //! metrics it keeps (so a resume after a kill has no duplicate steps), then
 //! appends one event per generation.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
@@ -153,8 +152,7 @@ fn file_of(run: &Path) -> Result<PathBuf> {
 }
 
 /// Appends one event per generation to a run's event file, opened for each
-/// event (as `metrics.jsonl` for each line): a file replaced under a
-/// running session takes the next events.
+/// event ([`crate::fsutil::append`]).
 pub struct Writer {
     path: PathBuf,
 }
@@ -202,12 +200,7 @@ impl Writer {
         };
         let mut bytes = Vec::new();
         record(&mut bytes, &event(unix_time(), step, Some(&values)));
-        std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&self.path)
-            .and_then(|mut file| file.write_all(&bytes).and_then(|_| file.flush()))
-            .with_context(|| format!("cannot write {}", self.path.display()))
+        crate::fsutil::append(&self.path, &bytes)
     }
 }
 
