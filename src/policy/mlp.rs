@@ -264,9 +264,25 @@ fn accumulate_block_sse2(weights: &[f32], x: &[f32], sums: &mut [f32; BLOCK]) {
         for (a, s) in acc.iter_mut().zip(sums.chunks_exact(4)) {
             *a = load(s);
         }
-        for (&xi, row) in x.iter().zip(weights.chunks_exact(BLOCK)) {
+        // Two inputs an iteration (each sum still gains x0·w0, then x1·w1):
+        // the loop's own instructions are paid once for 64 multiply-adds.
+        let pairs = weights.chunks_exact(2 * BLOCK);
+        let last = pairs.remainder();
+        for (x01, rows) in x.chunks_exact(2).zip(pairs) {
+            let (x0, x1) = (_mm_set1_ps(x01[0]), _mm_set1_ps(x01[1]));
+            let (row0, row1) = rows.split_at(BLOCK);
+            for ((a, w0), w1) in acc
+                .iter_mut()
+                .zip(row0.chunks_exact(4))
+                .zip(row1.chunks_exact(4))
+            {
+                *a = _mm_add_ps(*a, _mm_mul_ps(x0, load(w0)));
+                *a = _mm_add_ps(*a, _mm_mul_ps(x1, load(w1)));
+            }
+        }
+        if let Some(&xi) = x.last().filter(|_| x.len() % 2 == 1) {
             let xv = _mm_set1_ps(xi);
-            for (a, w) in acc.iter_mut().zip(row.chunks_exact(4)) {
+            for (a, w) in acc.iter_mut().zip(last.chunks_exact(4)) {
                 *a = _mm_add_ps(*a, _mm_mul_ps(xv, load(w)));
             }
         }
