@@ -266,9 +266,10 @@ fn accumulate_block_sse2(weights: &[f32], x: &[f32], sums: &mut [f32; BLOCK]) {
         }
         // Two inputs an iteration (each sum still gains x0·w0, then x1·w1):
         // the loop's own instructions are paid once for 64 multiply-adds.
-        let pairs = weights.chunks_exact(2 * BLOCK);
-        let last = pairs.remainder();
-        for (x01, rows) in x.chunks_exact(2).zip(pairs) {
+        let input_pairs = x.chunks_exact(2);
+        let row_pairs = weights.chunks_exact(2 * BLOCK);
+        let (odd_input, odd_row) = (input_pairs.remainder(), row_pairs.remainder());
+        for (x01, rows) in input_pairs.zip(row_pairs) {
             let (x0, x1) = (_mm_set1_ps(x01[0]), _mm_set1_ps(x01[1]));
             let (row0, row1) = rows.split_at(BLOCK);
             for ((a, w0), w1) in acc
@@ -280,9 +281,9 @@ fn accumulate_block_sse2(weights: &[f32], x: &[f32], sums: &mut [f32; BLOCK]) {
                 *a = _mm_add_ps(*a, _mm_mul_ps(x1, load(w1)));
             }
         }
-        if let Some(&xi) = x.last().filter(|_| x.len() % 2 == 1) {
+        if let [xi] = *odd_input {
             let xv = _mm_set1_ps(xi);
-            for (a, w) in acc.iter_mut().zip(last.chunks_exact(4)) {
+            for (a, w) in acc.iter_mut().zip(odd_row.chunks_exact(4)) {
                 *a = _mm_add_ps(*a, _mm_mul_ps(xv, load(w)));
             }
         }
@@ -369,6 +370,35 @@ mod tests {
     /// The packed pass gives the bits of the plainest evaluation of the
     /// flat layout, one input at a time from the bias, over widths with
     /// whole blocks, a remainder and a block alone.
+    /// A whole block's sums, two inputs an iteration, have the bits of the
+    /// portable loop's, one input at a time, for even and odd input counts.
+    #[test]
+    fn a_block_sums_as_one_input_at_a_time() {
+        for n_in in 0..=5 {
+            let x: Vec<f32> = (0..n_in).map(|i| (i as f32 * 1.3).sin() * 2.0).collect();
+            let weights: Vec<f32> = (0..n_in * BLOCK)
+                .map(|k| (k as f32 * 0.37).cos() * 0.9)
+                .collect();
+            let bias: Vec<f32> = (0..BLOCK).map(|j| j as f32 * 0.01 - 0.1).collect();
+            let mut sums = bias.clone();
+            accumulate(&weights, &x, &mut sums);
+            let plain: Vec<u32> = (0..BLOCK)
+                .map(|j| {
+                    let mut s = bias[j];
+                    for i in 0..n_in {
+                        s += x[i] * weights[i * BLOCK + j];
+                    }
+                    s.to_bits()
+                })
+                .collect();
+            assert_eq!(
+                sums.iter().map(|s| s.to_bits()).collect::<Vec<_>>(),
+                plain,
+                "{n_in} inputs"
+            );
+        }
+    }
+
     #[test]
     fn packed_pass_has_the_bits_of_one_input_at_a_time() {
         let mlp = Mlp::new(5, &[70, 32, 33], 3, 2.0);
