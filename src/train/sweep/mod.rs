@@ -420,6 +420,8 @@ fn furthest_behind(reached: &[(u64, u64)]) -> Option<usize> {
 
 /// A planned run before training: opened from its folder, or checked and
 /// built, to be written once every run has passed its checks.
+// Both variants are some 1.2-1.5 KB and a sweep builds a few, once.
+#[allow(clippy::large_enum_variant)]
 enum Slot {
     Opened(Run),
     ToWrite(NewRun),
