@@ -264,26 +264,32 @@ fn accumulate_block_sse2(weights: &[f32], x: &[f32], sums: &mut [f32; BLOCK]) {
         for (a, s) in acc.iter_mut().zip(sums.chunks_exact(4)) {
             *a = load(s);
         }
-        // Two inputs an iteration (each sum still gains x0·w0, then x1·w1):
-        // the loop's own instructions are paid once for 64 multiply-adds.
-        let input_pairs = x.chunks_exact(2);
-        let row_pairs = weights.chunks_exact(2 * BLOCK);
-        let (odd_input, odd_row) = (input_pairs.remainder(), row_pairs.remainder());
-        for (x01, rows) in input_pairs.zip(row_pairs) {
-            let (x0, x1) = (_mm_set1_ps(x01[0]), _mm_set1_ps(x01[1]));
-            let (row0, row1) = rows.split_at(BLOCK);
-            for ((a, w0), w1) in acc
-                .iter_mut()
-                .zip(row0.chunks_exact(4))
-                .zip(row1.chunks_exact(4))
-            {
-                *a = _mm_add_ps(*a, _mm_mul_ps(x0, load(w0)));
-                *a = _mm_add_ps(*a, _mm_mul_ps(x1, load(w1)));
+        // Four inputs an iteration (each sum still gains x0·w0, x1·w1, x2·w2,
+        // then x3·w3): the loop's own four instructions are paid once for 128
+        // multiply-adds, 108 instructions where one input at a time took 120.
+        // The inputs left over go one at a time.
+        let input_quads = x.chunks_exact(4);
+        let row_quads = weights.chunks_exact(4 * BLOCK);
+        let (rest_inputs, rest_rows) = (input_quads.remainder(), row_quads.remainder());
+        for (xq, rows) in input_quads.zip(row_quads) {
+            let xv = [
+                _mm_set1_ps(xq[0]),
+                _mm_set1_ps(xq[1]),
+                _mm_set1_ps(xq[2]),
+                _mm_set1_ps(xq[3]),
+            ];
+            for (k, a) in acc.iter_mut().enumerate() {
+                for (q, xq) in xv.iter().enumerate() {
+                    *a = _mm_add_ps(
+                        *a,
+                        _mm_mul_ps(*xq, load(&rows[q * BLOCK + 4 * k..q * BLOCK + 4 * k + 4])),
+                    );
+                }
             }
         }
-        if let [xi] = *odd_input {
+        for (&xi, row) in rest_inputs.iter().zip(rest_rows.chunks_exact(BLOCK)) {
             let xv = _mm_set1_ps(xi);
-            for (a, w) in acc.iter_mut().zip(odd_row.chunks_exact(4)) {
+            for (a, w) in acc.iter_mut().zip(row.chunks_exact(4)) {
                 *a = _mm_add_ps(*a, _mm_mul_ps(xv, load(w)));
             }
         }
@@ -370,11 +376,12 @@ mod tests {
     /// The packed pass gives the bits of the plainest evaluation of the
     /// flat layout, one input at a time from the bias, over widths with
     /// whole blocks, a remainder and a block alone.
-    /// A whole block's sums, two inputs an iteration, have the bits of the
-    /// portable loop's, one input at a time, for even and odd input counts.
+    /// A whole block's sums, four inputs an iteration, have the bits of the
+    /// portable loop's, one input at a time, for every count of inputs left
+    /// over.
     #[test]
     fn a_block_sums_as_one_input_at_a_time() {
-        for n_in in 0..=5 {
+        for n_in in 0..=9 {
             let x: Vec<f32> = (0..n_in).map(|i| (i as f32 * 1.3).sin() * 2.0).collect();
             let weights: Vec<f32> = (0..n_in * BLOCK)
                 .map(|k| (k as f32 * 0.37).cos() * 0.9)
