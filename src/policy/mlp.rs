@@ -373,9 +373,6 @@ mod tests {
         }
     }
 
-    /// The packed pass gives the bits of the plainest evaluation of the
-    /// flat layout, one input at a time from the bias, over widths with
-    /// whole blocks, a remainder and a block alone.
     /// A whole block's sums, four inputs an iteration, have the bits of the
     /// portable loop's, one input at a time, for every count of inputs left
     /// over.
@@ -406,6 +403,9 @@ mod tests {
         }
     }
 
+    /// The packed pass gives the bits of the plainest evaluation of the
+    /// flat layout, one input at a time from the bias, over widths with
+    /// whole blocks, a remainder and a block alone.
     #[test]
     fn packed_pass_has_the_bits_of_one_input_at_a_time() {
         let mlp = Mlp::new(5, &[70, 32, 33], 3, 2.0);
