@@ -41,7 +41,11 @@ pub enum Init {
     Normc,
 }
 
-/// Outputs a block of the packed layout holds: eight SSE2 registers of sums.
+/// Outputs a block of the packed layout holds: its sums in eight SSE2
+/// registers, or in four AVX ones in a build for CPUs that have AVX
+/// (`-C target-cpu=x86-64-v3`: chosen when compiling, never at run time).
+/// The bits are the same either way, each sum keeping its order; and the
+/// bits fingerprint's 32-wide layers run the block kernel of either build.
 const BLOCK: usize = 32;
 
 /// A network's parameters in the forward pass's layout, from [`Mlp::pack`]:
@@ -234,8 +238,12 @@ fn accumulate(weights: &[f32], x: &[f32], sums: &mut [f32]) {
     debug_assert_eq!(weights.len(), x.len() * sums.len());
     #[cfg(target_arch = "x86_64")]
     if let Ok(sums) = <&mut [f32; BLOCK]>::try_from(&mut *sums) {
-        // SSE2 is part of baseline x86-64: no feature to detect.
-        accumulate_block_sse2(weights, x, sums);
+        // SSE2 is part of baseline x86-64; AVX is there when the build
+        // targets it. Nothing is detected at run time.
+        #[cfg(not(target_feature = "avx"))]
+        accumulate_block::<std::arch::x86_64::__m128, { BLOCK / 4 }>(weights, x, sums);
+        #[cfg(target_feature = "avx")]
+        accumulate_block::<std::arch::x86_64::__m256, { BLOCK / 8 }>(weights, x, sums);
         return;
     }
     let width = sums.len();
@@ -246,57 +254,111 @@ fn accumulate(weights: &[f32], x: &[f32], sums: &mut [f32]) {
     }
 }
 
-/// [`accumulate`] for a whole block, its 32 sums in eight SSE2 registers
-/// (the portable loop's operations, lane by lane, in its order: `s + x·w`).
+/// A vector register of f32 lanes, each lane IEEE f32 arithmetic: the
+/// portable loop's operations, lane by lane.
+#[cfg(target_arch = "x86_64")]
+trait Lanes: Copy {
+    const WIDTH: usize;
+    /// The first [`Lanes::WIDTH`] values of `values`.
+    fn load(values: &[f32]) -> Self;
+    fn store(self, values: &mut [f32]);
+    fn splat(x: f32) -> Self;
+    /// `self + x·w`, rounded after the product and after the sum (no FMA).
+    fn add_product(self, x: Self, w: Self) -> Self;
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Lanes for std::arch::x86_64::__m128 {
+    const WIDTH: usize = 4;
+    #[inline(always)]
+    fn load(values: &[f32]) -> Self {
+        let four: &[f32; 4] = values[..4].try_into().expect("four values");
+        // SAFETY: SSE2 is part of baseline x86-64; the read is of an array of four.
+        unsafe { std::arch::x86_64::_mm_loadu_ps(four.as_ptr()) }
+    }
+    #[inline(always)]
+    fn store(self, values: &mut [f32]) {
+        let four: &mut [f32; 4] = (&mut values[..4]).try_into().expect("four values");
+        // SAFETY: as in `load`; the write is of an array of four.
+        unsafe { std::arch::x86_64::_mm_storeu_ps(four.as_mut_ptr(), self) }
+    }
+    #[inline(always)]
+    fn splat(x: f32) -> Self {
+        // SAFETY: SSE2 is part of baseline x86-64.
+        unsafe { std::arch::x86_64::_mm_set1_ps(x) }
+    }
+    #[inline(always)]
+    fn add_product(self, x: Self, w: Self) -> Self {
+        use std::arch::x86_64::{_mm_add_ps, _mm_mul_ps};
+        // SAFETY: SSE2 is part of baseline x86-64.
+        unsafe { _mm_add_ps(self, _mm_mul_ps(x, w)) }
+    }
+}
+
+#[cfg(all(target_arch = "x86_64", target_feature = "avx"))]
+impl Lanes for std::arch::x86_64::__m256 {
+    const WIDTH: usize = 8;
+    #[inline(always)]
+    fn load(values: &[f32]) -> Self {
+        let eight: &[f32; 8] = values[..8].try_into().expect("eight values");
+        // SAFETY: the build targets AVX; the read is of an array of eight.
+        unsafe { std::arch::x86_64::_mm256_loadu_ps(eight.as_ptr()) }
+    }
+    #[inline(always)]
+    fn store(self, values: &mut [f32]) {
+        let eight: &mut [f32; 8] = (&mut values[..8]).try_into().expect("eight values");
+        // SAFETY: as in `load`; the write is of an array of eight.
+        unsafe { std::arch::x86_64::_mm256_storeu_ps(eight.as_mut_ptr(), self) }
+    }
+    #[inline(always)]
+    fn splat(x: f32) -> Self {
+        // SAFETY: the build targets AVX.
+        unsafe { std::arch::x86_64::_mm256_set1_ps(x) }
+    }
+    #[inline(always)]
+    fn add_product(self, x: Self, w: Self) -> Self {
+        use std::arch::x86_64::{_mm256_add_ps, _mm256_mul_ps};
+        // SAFETY: the build targets AVX. Separate multiply and add, never
+        // fused, even where the CPU has FMA.
+        unsafe { _mm256_add_ps(self, _mm256_mul_ps(x, w)) }
+    }
+}
+
+/// [`accumulate`] for a whole block, its sums in `REGS` registers of
+/// lanes `L` (`REGS · L::WIDTH = BLOCK`).
 #[cfg(target_arch = "x86_64")]
 #[inline]
-fn accumulate_block_sse2(weights: &[f32], x: &[f32], sums: &mut [f32; BLOCK]) {
-    use std::arch::x86_64::*;
+fn accumulate_block<L: Lanes, const REGS: usize>(
+    weights: &[f32],
+    x: &[f32],
+    sums: &mut [f32; BLOCK],
+) {
+    assert_eq!(REGS * L::WIDTH, BLOCK, "registers for a block");
     assert_eq!(weights.len(), x.len() * BLOCK);
-    // SAFETY: SSE2 is part of baseline x86-64 (the intrinsics' target
-    // feature), and every load and store reads or writes an array of four.
-    unsafe {
-        let load = |values: &[f32]| -> __m128 {
-            let four: &[f32; 4] = values.try_into().expect("four values");
-            _mm_loadu_ps(four.as_ptr())
-        };
-        let mut acc = [_mm_setzero_ps(); BLOCK / 4];
-        for (a, s) in acc.iter_mut().zip(sums.chunks_exact(4)) {
-            *a = load(s);
-        }
-        // Four inputs an iteration (each sum still gains x0·w0, x1·w1, x2·w2,
-        // then x3·w3): the loop's own four instructions are paid once for 128
-        // multiply-adds, 108 instructions where one input at a time took 120.
-        // The inputs left over go one at a time.
-        let input_quads = x.chunks_exact(4);
-        let row_quads = weights.chunks_exact(4 * BLOCK);
-        let (rest_inputs, rest_rows) = (input_quads.remainder(), row_quads.remainder());
-        for (xq, rows) in input_quads.zip(row_quads) {
-            let xv = [
-                _mm_set1_ps(xq[0]),
-                _mm_set1_ps(xq[1]),
-                _mm_set1_ps(xq[2]),
-                _mm_set1_ps(xq[3]),
-            ];
-            for (k, a) in acc.iter_mut().enumerate() {
-                for (q, xq) in xv.iter().enumerate() {
-                    *a = _mm_add_ps(
-                        *a,
-                        _mm_mul_ps(*xq, load(&rows[q * BLOCK + 4 * k..q * BLOCK + 4 * k + 4])),
-                    );
-                }
+    let mut acc: [L; REGS] = std::array::from_fn(|k| L::load(&sums[k * L::WIDTH..]));
+    // Four inputs an iteration (each sum still gains x0·w0, x1·w1, x2·w2,
+    // then x3·w3): the loop's own four instructions are paid once for four
+    // inputs. With SSE2, 108 instructions for 128 multiply-adds where one
+    // input at a time took 120. The inputs left over go one at a time.
+    let input_quads = x.chunks_exact(4);
+    let row_quads = weights.chunks_exact(4 * BLOCK);
+    let (rest_inputs, rest_rows) = (input_quads.remainder(), row_quads.remainder());
+    for (xq, rows) in input_quads.zip(row_quads) {
+        let xv: [L; 4] = std::array::from_fn(|q| L::splat(xq[q]));
+        for (k, a) in acc.iter_mut().enumerate() {
+            for (q, &xq) in xv.iter().enumerate() {
+                *a = a.add_product(xq, L::load(&rows[q * BLOCK + k * L::WIDTH..]));
             }
         }
-        for (&xi, row) in rest_inputs.iter().zip(rest_rows.chunks_exact(BLOCK)) {
-            let xv = _mm_set1_ps(xi);
-            for (a, w) in acc.iter_mut().zip(row.chunks_exact(4)) {
-                *a = _mm_add_ps(*a, _mm_mul_ps(xv, load(w)));
-            }
+    }
+    for (&xi, row) in rest_inputs.iter().zip(rest_rows.chunks_exact(BLOCK)) {
+        let xv = L::splat(xi);
+        for (k, a) in acc.iter_mut().enumerate() {
+            *a = a.add_product(xv, L::load(&row[k * L::WIDTH..]));
         }
-        for (a, s) in acc.iter().zip(sums.chunks_exact_mut(4)) {
-            let four: &mut [f32; 4] = s.try_into().expect("four values");
-            _mm_storeu_ps(four.as_mut_ptr(), *a);
-        }
+    }
+    for (k, a) in acc.iter().enumerate() {
+        a.store(&mut sums[k * L::WIDTH..]);
     }
 }
 
