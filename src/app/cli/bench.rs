@@ -67,6 +67,17 @@ pub fn bench_verb(args: BenchArgs) -> Result<()> {
     anyhow::ensure!(args.runs >= 1, "--runs must be at least 1");
     let wants = |w: BenchWhat| args.what == w || args.what == BenchWhat::All;
     let mut report = serde_json::Map::new();
+    // Figures from the two builds differ (README's x86-64-v3 build has the
+    // same bits, not the same speed): say which one this is.
+    let build = if cfg!(all(target_arch = "x86_64", target_feature = "avx2")) {
+        "AVX2 (x86-64-v3 or above)"
+    } else {
+        "baseline"
+    };
+    if !args.json {
+        say!("build: {build}");
+    }
+    report.insert("build_cpu_features".into(), build.into());
     if wants(BenchWhat::Physics) {
         bench_physics(&args, &mut report)?;
     }
