@@ -174,8 +174,8 @@ fn bench_physics_prints_json() {
     let v: serde_json::Value = serde_json::from_slice(&result.stdout).expect("one JSON object");
     assert!(v["physics_env_steps_per_s"].as_f64().unwrap() > 0.0);
     // Which build the figures are from (this test is built like the binary).
-    let build = if cfg!(all(target_arch = "x86_64", target_feature = "avx2")) {
-        "AVX2 (x86-64-v3 or above)"
+    let build = if cfg!(all(target_arch = "x86_64", target_feature = "avx")) {
+        "AVX (x86-64-v3 or similar)"
     } else {
         "baseline"
     };

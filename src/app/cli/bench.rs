@@ -69,8 +69,9 @@ pub fn bench_verb(args: BenchArgs) -> Result<()> {
     let mut report = serde_json::Map::new();
     // Figures from the two builds differ (README's x86-64-v3 build has the
     // same bits, not the same speed): say which one this is.
-    let build = if cfg!(all(target_arch = "x86_64", target_feature = "avx2")) {
-        "AVX2 (x86-64-v3 or above)"
+    // Keyed as the forward pass's kernel is (`policy::mlp`).
+    let build = if cfg!(all(target_arch = "x86_64", target_feature = "avx")) {
+        "AVX (x86-64-v3 or similar)"
     } else {
         "baseline"
     };
