@@ -11,6 +11,7 @@
 //! - [`reference`]: the reference trajectory that golden tests and the bits
 //!   fingerprint hash.
 
+pub mod constraint;
 pub mod floor_contacts;
 pub mod physics;
 pub mod randomize;

@@ -104,6 +104,10 @@ impl Inertial {
 pub struct Link {
     pub name: String,
     pub shapes: Vec<Shape>,
+    /// Per shape, the centre of mass (in this link's frame) of the URDF
+    /// link that carried it: MuJoCo keeps each URDF link a body of its own,
+    /// and its contact softness reads that body's inverse weight.
+    pub shape_body_coms: Vec<Vector3<f64>>,
     pub inertial: Inertial,
 }
 
@@ -355,6 +359,7 @@ fn build(
     builder.links.push(Link {
         name: robot.links[root].name.clone(),
         shapes: Vec::new(),
+        shape_body_coms: Vec::new(),
         inertial: Inertial::ZERO,
     });
     builder.visit(root, 0, Isometry3::identity())?;
@@ -599,9 +604,9 @@ impl Builder<'_> {
                 i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
             ),
         };
-        let merged = self.links[target]
-            .inertial
-            .merged(&local, &(pose * pose_of(&ui.origin)));
+        let inertial_pose = pose * pose_of(&ui.origin);
+        let body_com = inertial_pose.translation.vector;
+        let merged = self.links[target].inertial.merged(&local, &inertial_pose);
         self.links[target].inertial = merged;
 
         for (c, col) in ul.collision.iter().enumerate() {
@@ -609,6 +614,7 @@ impl Builder<'_> {
             let shape = shape_of(&col.geometry, &(pose * pose_of(&col.origin)))
                 .map_err(|message| invalid(file, field, message))?;
             self.links[target].shapes.push(shape);
+            self.links[target].shape_body_coms.push(body_com);
         }
 
         for j in self.children[urdf_link].clone() {
@@ -647,6 +653,7 @@ impl Builder<'_> {
                     self.links.push(Link {
                         name: self.robot.links[child].name.clone(),
                         shapes: Vec::new(),
+                        shape_body_coms: Vec::new(),
                         inertial: Inertial::ZERO,
                     });
                     let child_index = self.links.len() - 1;

@@ -6,8 +6,8 @@
 use rapier3d::prelude::*;
 
 use super::{
-    Base, FrictionCreep, HingeHandles, Motor, PhysicsConfig, ROBOT_GROUP, SCENE_GROUP, StaticBox,
-    World, rot3, vec3, x_onto,
+    Base, FrictionCreep, HingeHandles, Motor, PhysicsConfig, ROBOT_GROUP, SCENE_GROUP, Solver,
+    StaticBox, Stepper, World, rot3, soft_step, vec3, x_onto,
 };
 use crate::sim::robot::{RobotModel, Shape};
 
@@ -50,8 +50,24 @@ impl World {
                 high: a.ctrl_range[1],
             })
             .collect();
+        let stepper = match config.solver {
+            Solver::Rapier => Stepper::Rapier,
+            Solver::Mujoco => {
+                let parts = soft_step::Parts {
+                    physics: &mut physics,
+                    multibody,
+                    links: &links,
+                    hinges: &hinges,
+                };
+                match soft_step::SoftStep::new(parts, model, walls) {
+                    Ok(soft) => Stepper::Soft(Box::new(soft)),
+                    Err(why) => Stepper::Unsupported(why),
+                }
+            }
+        };
         World {
             physics,
+            stepper,
             creep,
             base,
             root: links[0],

@@ -52,6 +52,7 @@ use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
 mod build;
+mod soft_step;
 
 use crate::field_error::FieldError;
 use crate::sim::robot::RobotModel;
@@ -61,10 +62,37 @@ const ROBOT_GROUP: Group = Group::GROUP_1;
 /// Collision group of the scene (floor, walls).
 const SCENE_GROUP: Group = Group::GROUP_2;
 
+/// Which model solves the robot's contacts and joint limits.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Solver {
+    /// Rapier's own: rigid contacts with a softness, projected Gauss-Seidel
+    /// over `solver_iterations` substeps, and the friction creep emulation.
+    /// Closer to the continuous-time dynamics at 0.02 s than MuJoCo's Euler.
+    #[default]
+    Rapier,
+    /// MuJoCo's soft constraints and Euler step ([`crate::sim::constraint`]):
+    /// the dynamics of the paper's task, MuJoCo at 0.02 s. The Rapier-only
+    /// keys (`solver_iterations`, `contact_*`, `friction_creep`) are unused.
+    Mujoco,
+}
+
+impl Solver {
+    /// The name a config file gives.
+    pub fn name(self) -> &'static str {
+        match self {
+            Solver::Rapier => "rapier",
+            Solver::Mujoco => "mujoco",
+        }
+    }
+}
+
 /// How the world is stepped. Configuration only; the state lives in [`World`].
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct PhysicsConfig {
+    /// The contact and limit model.
+    pub solver: Solver,
     /// Physics step (s).
     pub timestep: f64,
     /// Physics steps per env step.
@@ -103,6 +131,7 @@ pub struct PhysicsConfig {
 impl Default for PhysicsConfig {
     fn default() -> Self {
         PhysicsConfig {
+            solver: Solver::default(),
             timestep: 0.02,
             frame_skip: 5,
             gravity: -9.81,
@@ -185,6 +214,8 @@ pub enum PhysicsError {
     Diverged { step: u64, speed: f64 },
     #[error("expected {expected} values, got {got}")]
     BadLength { expected: usize, got: usize },
+    #[error(transparent)]
+    Unsupported(#[from] crate::sim::constraint::UnsupportedShape),
 }
 
 /// The MuJoCo-layout state of the robot.
@@ -251,9 +282,18 @@ struct Motor {
     high: f64,
 }
 
+/// What steps the world: Rapier's pipeline, or MuJoCo's constraint model
+/// on Rapier's multibody (or the reason the robot cannot take it).
+enum Stepper {
+    Rapier,
+    Soft(Box<soft_step::SoftStep>),
+    Unsupported(crate::sim::constraint::UnsupportedShape),
+}
+
 /// The robot in its scene, on Rapier.
 pub struct World {
     physics: PhysicsWorld,
+    stepper: Stepper,
     creep: FrictionCreep,
     base: Base,
     root: RigidBodyHandle,
@@ -391,7 +431,19 @@ impl World {
         }
         for _ in 0..self.frame_skip {
             self.apply_hinge_torques();
-            self.physics.step_with_events(&self.creep, &());
+            match &mut self.stepper {
+                Stepper::Rapier => self.physics.step_with_events(&self.creep, &()),
+                Stepper::Soft(soft) => {
+                    let parts = soft_step::Parts {
+                        physics: &mut self.physics,
+                        multibody: self.multibody,
+                        links: &self.links,
+                        hinges: &self.hinges,
+                    };
+                    soft.step(parts, self.physics_steps)?;
+                }
+                Stepper::Unsupported(why) => return Err(why.clone().into()),
+            }
             self.physics_steps += 1;
         }
         self.check_state()
@@ -509,8 +561,14 @@ impl World {
         let mut lo = [f64::INFINITY; 3];
         let mut hi = [f64::NEG_INFINITY; 3];
         for &link in &self.links {
-            for &c in self.physics.bodies[link].colliders() {
-                let aabb = self.physics.colliders[c].compute_aabb();
+            let body = &self.physics.bodies[link];
+            for &c in body.colliders() {
+                // From the body's pose: the mujoco solver does not move the
+                // colliders.
+                let collider = &self.physics.colliders[c];
+                let pose =
+                    *body.position() * collider.position_wrt_parent().copied().unwrap_or_default();
+                let aabb = collider.shape().compute_aabb(&pose);
                 for k in 0..3 {
                     lo[k] = lo[k].min(f64::from(aabb.mins[k]));
                     hi[k] = hi[k].max(f64::from(aabb.maxs[k]));
