@@ -5,7 +5,7 @@ use std::io::Write as _;
 use anyhow::Result;
 
 use super::RobotArgs;
-use crate::sim::physics::PhysicsConfig;
+use crate::sim::physics::{PhysicsConfig, Solver};
 
 /// `shes bench`'s arguments.
 #[derive(clap::Args, Debug)]
@@ -22,6 +22,9 @@ pub struct BenchArgs {
     /// Env steps per run.
     #[arg(long, default_value_t = 5000)]
     steps: usize,
+    /// The contact and limit model (default: the default physics').
+    #[arg(long, value_parser = ["rapier", "mujoco"])]
+    solver: Option<String>,
     /// Rapier solver iterations (default: the validated setting).
     #[arg(long)]
     solver_iterations: Option<usize>,
@@ -108,6 +111,11 @@ fn bench_physics(args: &BenchArgs, report: &mut Report) -> Result<()> {
     let (json, runs, steps) = (args.json, args.runs, args.steps);
     let model = args.robot.load()?;
     let mut config = PhysicsConfig::default();
+    match args.solver.as_deref() {
+        Some("rapier") => config.solver = Solver::Rapier,
+        Some("mujoco") => config.solver = Solver::Mujoco,
+        _ => {}
+    }
     if let Some(n) = args.solver_iterations {
         anyhow::ensure!(n >= 1, "--solver-iterations must be at least 1");
         config.solver_iterations = n;
@@ -116,7 +124,8 @@ fn bench_physics(args: &BenchArgs, report: &mut Report) -> Result<()> {
     let b = crate::app::bench::physics(&model, &config, runs, steps.max(1))?;
     if !json {
         say!(
-            "physics (bare robot, random controls, 1 thread, {} solver iteration(s), {} Coriolis)",
+            "physics (bare robot, random controls, 1 thread, {} solver, {} iteration(s), {} Coriolis)",
+            config.solver.name(),
             b.solver_iterations,
             if b.explicit_coriolis {
                 "explicit"
