@@ -45,7 +45,7 @@ pub fn train(
     let quiet = session.quiet;
     // Before rank 0 writes anything.
     // (A rank whose fingerprint override is malformed takes part as 0.)
-    let bits = crate::train::bits::current();
+    let bits = crate::train::bits::both();
     mpi.agree_on_bits(bits.as_ref().map_or(Fingerprint(0), |b| *b))?;
     bits?;
     let made = (mpi.rank() == 0).then(|| session::open(start, cancel));

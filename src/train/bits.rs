@@ -29,7 +29,7 @@ use anyhow::{Result, anyhow};
 use crate::env::{Mode, Scenario};
 use crate::hash::{Fingerprint, Fnv1a};
 use crate::policy::{Init, Mlp};
-use crate::sim::physics::PhysicsConfig;
+use crate::sim::physics::{PhysicsConfig, Solver};
 use crate::sim::reference;
 use crate::sim::robot::RobotModel;
 
@@ -39,9 +39,10 @@ pub const OVERRIDE_VAR: &str = "SHES_BITS_FINGERPRINT";
 /// Env steps of the fixed episode (4 s of simulated time).
 const STEPS: usize = 40;
 
-/// This process's bits fingerprint: [`OVERRIDE_VAR`] if set (an error if
-/// it is not 16 hex digits), else [`compute`]'s, computed once.
-pub fn current() -> Result<Fingerprint> {
+/// This process's bits fingerprint for `solver`'s physics: [`OVERRIDE_VAR`]
+/// if set (an error if it is not 16 hex digits), else [`compute`]'s,
+/// computed once.
+pub fn current(solver: Solver) -> Result<Fingerprint> {
     if let Some(v) = std::env::var_os(OVERRIDE_VAR) {
         let text = v.to_string_lossy();
         let fake: Fingerprint = text.parse().map_err(|e| {
@@ -55,13 +56,42 @@ pub fn current() -> Result<Fingerprint> {
         });
         return Ok(fake);
     }
-    static COMPUTED: OnceLock<Fingerprint> = OnceLock::new();
-    Ok(*COMPUTED.get_or_init(compute))
+    static COMPUTED: [OnceLock<Fingerprint>; 2] = [OnceLock::new(), OnceLock::new()];
+    let slot = match solver {
+        Solver::Rapier => &COMPUTED[0],
+        Solver::Mujoco => &COMPUTED[1],
+    };
+    Ok(*slot.get_or_init(|| compute(solver)))
 }
 
-/// The fingerprint of this build's bits (ignores [`OVERRIDE_VAR`]).
-pub fn compute() -> Fingerprint {
-    fingerprint_on(PhysicsConfig::default())
+/// What ranks of one MPI job agree on: both solvers' fingerprints, hashed.
+pub fn both() -> Result<Fingerprint> {
+    let mut h = Fnv1a::new();
+    for solver in [Solver::Rapier, Solver::Mujoco] {
+        h.bytes(&current(solver)?.0.to_le_bytes());
+    }
+    Ok(Fingerprint(h.finish()))
+}
+
+/// The fingerprint of this build's bits for `solver`'s physics (ignores
+/// [`OVERRIDE_VAR`]): the fixed computation on the default physics with
+/// that solver; the `"mujoco"` one also hashes its contacts against a wall
+/// block and the floor at fixed poses. Each solver has its own, so that
+/// runs on one keep their fingerprint when the other changes.
+pub fn compute(solver: Solver) -> Fingerprint {
+    let physics = PhysicsConfig {
+        solver,
+        ..PhysicsConfig::default()
+    };
+    match solver {
+        Solver::Rapier => fingerprint_on(physics),
+        Solver::Mujoco => {
+            let mut h = Fnv1a::new();
+            h.bytes(&fingerprint_on(physics).0.to_le_bytes());
+            hash_soft_contacts(&mut h);
+            Fingerprint(h.finish())
+        }
+    }
 }
 
 /// The fixed computation's hash, its episode on `physics`.
@@ -157,14 +187,43 @@ fn hash_manifolds(h: &mut Fnv1a) -> usize {
     points
 }
 
+/// Hashes the `"mujoco"` solver's contacts of a capsule and a sphere
+/// against a wall block and the floor at fixed poses; returns how many.
+fn hash_soft_contacts(h: &mut Fnv1a) -> usize {
+    use crate::sim::constraint::contacts;
+    use nalgebra::Vector3;
+    let wall = contacts::AaBox {
+        center: Vector3::new(1.0, 0.0, 0.5),
+        half: Vector3::new(0.5, 2.0, 0.5),
+    };
+    let mut found = Vec::new();
+    for t in 0..6 {
+        let a = 0.3 * t as f64;
+        let center = Vector3::new(0.45 + 0.02 * t as f64, 0.1 * a, 0.02 + 0.05 * a);
+        let axis = Vector3::new(a.cos(), 0.3, a.sin() - 0.5).normalize();
+        contacts::capsule_box(center, axis, 0.14, 0.08, &wall, 0.02, &mut found);
+        contacts::sphere_box(center, 0.25, &wall, 0.02, &mut found);
+        contacts::floor_capsule(center, axis, 0.14, 0.08, 0.02, &mut found);
+        contacts::floor_sphere(center, 0.25, 0.02, &mut found);
+    }
+    for c in &found {
+        h.f64s(&[c.dist]).f64s(c.pos.as_slice());
+        for v in &c.frame {
+            h.f64s(v.as_slice());
+        }
+    }
+    found.len()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn the_fingerprint_is_stable_and_moves_with_the_physics() {
-        let a = compute();
-        assert_eq!(a, compute());
+        let a = compute(Solver::Rapier);
+        assert_eq!(a, compute(Solver::Rapier));
+        assert_ne!(compute(Solver::Mujoco), a);
         let other = fingerprint_on(PhysicsConfig {
             solver_iterations: 2,
             ..PhysicsConfig::default()
@@ -172,5 +231,6 @@ mod tests {
         assert_ne!(other, a);
         // The fixed poses do touch: the manifolds hash contact points.
         assert!(hash_manifolds(&mut Fnv1a::new()) >= 8);
+        assert!(hash_soft_contacts(&mut Fnv1a::new()) >= 8);
     }
 }

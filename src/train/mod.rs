@@ -249,7 +249,8 @@ impl Run {
                  checkpoint",
                 provenance::FILE
             ));
-            let mut p = recorded.unwrap_or_else(|| Provenance::new(bits));
+            let solver = self.world.physics.solver;
+            let mut p = recorded.unwrap_or_else(|| Provenance::new(bits, solver));
             p.bits_fingerprint = bits;
             p.unfingerprinted_until_generation = Some(g);
             self.pending_provenance = std::sync::Mutex::new(Some(p));
@@ -267,7 +268,8 @@ impl Run {
                 provenance::FILE
             );
         }
-        let mut p = recorded.unwrap_or_else(|| Provenance::new(old));
+        let solver = self.world.physics.solver;
+        let mut p = recorded.unwrap_or_else(|| Provenance::new(old, solver));
         p.bits_fingerprint = old;
         let switch = p.switch(g, bits);
         self.pending_provenance = std::sync::Mutex::new(Some(p));
@@ -325,6 +327,7 @@ impl Run {
         let scene_file = dir.join("scene.toml").display().to_string();
         let scene = crate::env::scenes::parse(&scene_text, &scene_file)?;
         let world = resolved.scenario(scene, robot.model()?);
+        let bits = bits::current(world.physics.solver)?;
         let learner = learner::build(&resolved, &world)?;
         Ok(Run {
             dir: dir.to_path_buf(),
@@ -337,7 +340,7 @@ impl Run {
             writes,
             scene_text,
             robot,
-            bits: bits::current()?,
+            bits,
             notice: None,
             bits_switch: None,
             pending_provenance: Default::default(),

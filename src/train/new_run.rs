@@ -70,6 +70,7 @@ impl NewRun {
         let (scene_text, file) = crate::env::scenes::text(&config.scene)?;
         let scene = crate::env::scenes::parse(&scene_text, &file)?;
         let world = resolved.scenario(scene, robot.model()?);
+        let bits = bits::current(world.physics.solver)?;
         let learner = learner::build(&resolved, &world)?;
         let mut state = learner.initial_state();
         if let Some(path) = &resolved.init_primitive {
@@ -83,7 +84,7 @@ impl NewRun {
             learner,
             state,
             robot: robot.clone(),
-            bits: bits::current()?,
+            bits,
         })
     }
 
@@ -98,7 +99,7 @@ impl NewRun {
         write("robot.urdf", self.robot.urdf.as_bytes())?;
         write("robot.toml", self.robot.params.as_bytes())?;
         write("config.toml", self.config.to_toml().as_bytes())?;
-        Provenance::new(self.bits).write(dir)?;
+        Provenance::new(self.bits, self.world.physics.solver).write(dir)?;
         let run = Run {
             dir: dir.to_path_buf(),
             config: self.config,

@@ -4,6 +4,7 @@
 //! shes_version = "0.1.0"
 //! created = "2026-12-16T07:40:12Z"
 //! bits_fingerprint = "3f0c2b1a9d8e7f60"   # the bits it trains on now
+//! solver = "mujoco"                         # its contact model (absent: "rapier")
 //!
 //! [[bits_switch]]                # one per `train --accept-new-bits`
 //! generation = 120               # generations after it: the new bits
@@ -23,6 +24,7 @@ use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 
 use crate::hash::Fingerprint;
+use crate::sim::physics::Solver;
 
 pub const FILE: &str = "provenance.toml";
 
@@ -36,6 +38,10 @@ pub struct Provenance {
     pub created: String,
     /// The bits the run trains on now.
     pub bits_fingerprint: Fingerprint,
+    /// The physics' contact and limit model (runs from before it was
+    /// recorded were all on Rapier's).
+    #[serde(default)]
+    pub solver: Solver,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub unfingerprinted_until_generation: Option<u64>,
     #[serde(default, rename = "bits_switch", skip_serializing_if = "Vec::is_empty")]
@@ -56,12 +62,13 @@ pub struct BitsSwitch {
 }
 
 impl Provenance {
-    /// A run's record, started now on `bits`.
-    pub fn new(bits: Fingerprint) -> Provenance {
+    /// A run's record, started now on `bits` of `solver`'s physics.
+    pub fn new(bits: Fingerprint, solver: Solver) -> Provenance {
         Provenance {
             shes_version: env!("CARGO_PKG_VERSION").to_string(),
             created: super::utc_now(),
             bits_fingerprint: bits,
+            solver,
             unfingerprinted_until_generation: None,
             switches: Vec::new(),
         }
@@ -115,7 +122,7 @@ mod tests {
     fn reads_back_what_it_writes_and_names_a_bad_key() {
         let dir = std::env::temp_dir().join(format!("shes-provenance-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let mut p = Provenance::new(Fingerprint(1));
+        let mut p = Provenance::new(Fingerprint(1), Solver::Mujoco);
         p.switch(7, Fingerprint(2));
         assert_eq!((p.switches.len(), p.switches[0].from), (1, Fingerprint(1)));
         assert_eq!(p.bits_fingerprint, Fingerprint(2));
@@ -127,6 +134,12 @@ mod tests {
             "{text}"
         );
         assert!(text.contains("[[bits_switch]]"), "{text}");
+        assert!(text.contains("solver = \"mujoco\""), "{text}");
+        // A record from before the solver was recorded is Rapier's.
+        let old = text.replace("solver = \"mujoco\"\n", "");
+        std::fs::write(Provenance::path(&dir), old).unwrap();
+        let read = Provenance::read(&dir).unwrap().unwrap();
+        assert_eq!(read.solver, Solver::Rapier);
 
         std::fs::write(Provenance::path(&dir), "bits_fingerprint = \"xyz\"").unwrap();
         let e = format!("{:#}", Provenance::read(&dir).unwrap_err());

@@ -72,7 +72,7 @@ impl Trained {
     /// A warning when this build's bits are not the checkpoint's (at
     /// `path`): what it does here is not quite what it did in training.
     pub fn bits_warning(&self, path: &Path) -> Result<Option<String>> {
-        let now = super::bits::current()?;
+        let now = super::bits::current(self.world.physics.solver)?;
         Ok(match self.bits {
             Some(b) if b == now => None,
             Some(b) => Some(format!(
@@ -120,7 +120,9 @@ impl Trained {
         v["generation"] = self.state[0].generation.into();
         v["env_steps"] = self.state[0].env_steps.into();
         v["scene"] = self.config.scene.clone().into();
-        v["bits_fingerprint"] = super::bits::current()?.to_string().into();
+        v["bits_fingerprint"] = super::bits::current(self.world.physics.solver)?
+            .to_string()
+            .into();
         v["checkpoint_bits_fingerprint"] = serde_json::to_value(self.bits)?;
         Ok(v)
     }

@@ -150,7 +150,7 @@ fn bench_physics(args: &BenchArgs, report: &mut Report) -> Result<()> {
     extend(report, &b)?;
     // What the bits fingerprint costs each process, and its value here.
     let start = std::time::Instant::now();
-    let bits = crate::train::bits::compute();
+    let bits = crate::train::bits::compute(config.solver);
     let ms = start.elapsed().as_secs_f64() * 1e3;
     if !json {
         say!("  bits fingerprint {bits} (computed in {ms:.1} ms)");

@@ -27,16 +27,17 @@ pub fn mark_checkpoint(dir: &Path, generation: u64) -> PathBuf {
 fn evaluation(sweep: &Sweep, checkpoint: &Path, cache: &Path) -> Result<serde_json::Value> {
     let bytes = crate::fsutil::read_bytes(checkpoint)?;
     let hash = crate::hash::Fingerprint(crate::hash::fnv1a(&bytes)).to_string();
+    let trained = Trained::open(checkpoint, None)?;
+    let bits = crate::train::bits::current(trained.world.physics.solver)?.to_string();
     if let Ok(text) = std::fs::read_to_string(cache)
         && let Ok(v) = serde_json::from_str::<serde_json::Value>(&text)
         && v["eval_episodes"] == sweep.eval_episodes
         && v["eval_seed"] == sweep.eval_seed
         && v["checkpoint_hash"] == hash.as_str()
-        && v["bits_fingerprint"] == crate::train::bits::current()?.to_string().as_str()
+        && v["bits_fingerprint"] == bits.as_str()
     {
         return Ok(v);
     }
-    let trained = Trained::open(checkpoint, None)?;
     let report = trained.evaluate(sweep.eval_episodes, Some(sweep.eval_seed), None)?;
     let mut v = trained.eval_json(&report)?;
     v["eval_episodes"] = sweep.eval_episodes.into();
