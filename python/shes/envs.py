@@ -35,7 +35,13 @@ class ShesEnv(gymnasium.Env):
     ``episode_steps``: the episode limit (default: the scene's);
     ``evaluation``: the evaluation protocol's episodes (the maze's fixed
     target); ``render_mode``: ``None`` or ``"rgb_array"`` (a top-down frame
-    of ``width`` x ``height``).
+    of ``width`` x ``height``); ``solver``: the contact model, ``"rapier"``
+    or ``"mujoco"`` (default: the default physics').
+
+    ``state()`` and ``set_state(qpos, qvel)`` read and set the robot's
+    state in MuJoCo's layout, as Gymnasium's MuJoCo envs do; ``set_state``
+    keeps the episode's clock, objects and goals, and raises ``ValueError``
+    for a wrong length, a non-finite value or a non-unit quaternion.
 
     ``reset(seed=S)`` starts the Rust env's episode from seed ``S``, so the
     same seed and actions give the numbers of the Rust env. A ``reset()``
@@ -60,10 +66,11 @@ class ShesEnv(gymnasium.Env):
         render_mode: str | None = None,
         width: int = 480,
         height: int = 480,
+        solver: str | None = None,
     ):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode {render_mode!r}: shes renders only 'rgb_array'")
-        self._core = _core.Env(scene, robot_urdf, robot_params, episode_steps, evaluation)
+        self._core = _core.Env(scene, robot_urdf, robot_params, episode_steps, evaluation, solver)
         self.observation_space, self.action_space = _spaces(self._core)
         self.render_mode = render_mode
         self.width, self.height = width, height
@@ -83,6 +90,14 @@ class ShesEnv(gymnasium.Env):
         if self.render_mode == "rgb_array":
             return self._core.render(self.width, self.height)
         return None
+
+    def state(self):
+        """The robot's ``(qpos, qvel)``, MuJoCo's layout."""
+        return self._core.state()
+
+    def set_state(self, qpos, qvel):
+        """Puts the robot in ``qpos``, ``qvel`` (MuJoCo's layout)."""
+        self._core.set_state(np.asarray(qpos, np.float64).ravel(), np.asarray(qvel, np.float64).ravel())
 
     def objects(self):
         """Gather's apples and bombs this episode: ``(x, y, is_apple,

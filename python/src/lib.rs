@@ -24,7 +24,7 @@ use rayon::prelude::*;
 use shes::app::raster;
 use shes::env::{Env as RustEnv, Info, Mode, Scenario};
 use shes::rng::derive_seed;
-use shes::sim::physics::StaticBox;
+use shes::sim::physics::{Solver, StaticBox};
 use shes::sim::robot::RobotFiles;
 use shes::train::session::{Session, Start};
 use shes::train::{NewBits, TrainConfig, Trained};
@@ -66,6 +66,17 @@ fn scenario(scene: &str, robot: RobotFiles, episode_steps: Option<u64>) -> PyRes
     }
     let model = robot.model().map_err(value_error)?;
     Ok(Scenario::new(parsed, model))
+}
+
+/// A solver by its config name.
+fn solver_named(name: &str) -> PyResult<Solver> {
+    match name {
+        "rapier" => Ok(Solver::Rapier),
+        "mujoco" => Ok(Solver::Mujoco),
+        _ => Err(PyValueError::new_err(format!(
+            "solver {name:?}: the solvers are \"rapier\" and \"mujoco\""
+        ))),
+    }
 }
 
 fn mode(evaluation: bool) -> Mode {
@@ -117,15 +128,19 @@ struct Env {
 #[pymethods]
 impl Env {
     #[new]
-    #[pyo3(signature = (scene = "maze", robot_urdf = None, robot_params = None, episode_steps = None, evaluation = false))]
+    #[pyo3(signature = (scene = "maze", robot_urdf = None, robot_params = None, episode_steps = None, evaluation = false, solver = None))]
     fn new(
         scene: &str,
         robot_urdf: Option<PathBuf>,
         robot_params: Option<PathBuf>,
         episode_steps: Option<u64>,
         evaluation: bool,
+        solver: Option<&str>,
     ) -> PyResult<Env> {
-        let scenario = scenario(scene, robot_files(robot_urdf, robot_params)?, episode_steps)?;
+        let mut scenario = scenario(scene, robot_files(robot_urdf, robot_params)?, episode_steps)?;
+        if let Some(name) = solver {
+            scenario.physics.solver = solver_named(name)?;
+        }
         let env = scenario.env(mode(evaluation));
         Ok(Env {
             walls: scenario.scene.walls(),
@@ -210,6 +225,29 @@ impl Env {
             (step.reward, step.terminated, step.truncated, step.info);
         let obs = step.obs.to_vec().into_pyarray(py);
         Ok((obs, reward, terminated, truncated, info_dict(py, &info)?))
+    }
+
+    /// The robot's state, MuJoCo's layout: `(qpos, qvel)`.
+    fn state<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+        let s = self.env.state();
+        (s.qpos.into_pyarray(py), s.qvel.into_pyarray(py))
+    }
+
+    /// Puts the robot in `qpos`, `qvel` (MuJoCo's layout); the episode's
+    /// clock, objects and goals stay.
+    fn set_state(
+        &mut self,
+        qpos: PyReadonlyArray1<'_, f64>,
+        qvel: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<()> {
+        let (qpos, qvel) = (
+            qpos.as_slice().map_err(value_error)?,
+            qvel.as_slice().map_err(value_error)?,
+        );
+        self.env.set_state(qpos, qvel).map_err(value_error)
     }
 
     /// Gather's apples and bombs of this episode: `(x, y, is_apple,

@@ -164,6 +164,53 @@ def test_the_vector_env_steps_each_env_as_alone_and_autoresets():
     np.testing.assert_array_equal(o, history[-1])
 
 
+@pytest.mark.parametrize("solver", ["rapier", "mujoco"])
+def test_set_state_then_step_is_the_step_from_that_state(solver):
+    # Play a few steps, note the state; a second env set to it steps the same
+    # on the mujoco solver, whose state is qpos and qvel alone. (Rapier's
+    # also holds its contacts' impulses from the step before: its friction
+    # creep and warm start read them, so there the next step differs.)
+    env = shes.ShesEnv("gather", solver=solver)
+    env.reset(seed=5)
+    action = np.linspace(-20, 20, env.action_space.shape[0])
+    for _ in range(6):
+        env.step(action)
+    qpos, qvel = env.state()
+    assert qpos.shape == (15,) and qvel.shape == (14,)
+    after, *_ = env.step(action)
+    other = shes.ShesEnv("gather", solver=solver)
+    other.reset(seed=5)
+    other.set_state(qpos, qvel)
+    # The physics holds its state in f32, its rotations normalised.
+    np.testing.assert_allclose(other.state()[0], qpos, atol=1e-6)
+    np.testing.assert_allclose(other.state()[1], qvel, atol=1e-5)
+    if solver == "rapier":
+        return
+    again, *_ = other.step(action)
+    # The robot's part of the observation (the clocks differ).
+    start, end = env._core.robot_obs
+    np.testing.assert_allclose(again[start:end], after[start:end], atol=1e-4)
+    assert not np.allclose(after[start:end], other.step(-action)[0][start:end], atol=1e-2)
+
+
+def test_set_state_rejects_bad_states():
+    env = shes.ShesEnv("ant", solver="mujoco")
+    env.reset(seed=1)
+    qpos, qvel = env.state()
+    with pytest.raises(ValueError, match="qpos has 14 values, not 15"):
+        env.set_state(qpos[:14], qvel)
+    bad = qvel.copy()
+    bad[3] = np.nan
+    with pytest.raises(ValueError, match=r"qvel\[3\] is not a finite number"):
+        env.set_state(qpos, bad)
+    tilted = qpos.copy()
+    tilted[3] = 2.0
+    with pytest.raises(ValueError, match="quaternion"):
+        env.set_state(tilted, qvel)
+    with pytest.raises(ValueError, match='"rapier" and "mujoco"'):
+        shes.ShesEnv("ant", solver="bullet")
+
+
 def test_bad_input_is_a_python_error_not_a_crash():
     env = shes.ShesEnv(scene="gather")
     env.reset(seed=0)

@@ -8,6 +8,21 @@ use crate::sim::randomize::Randomization;
 use crate::sim::robot::RobotModel;
 use crate::sim::scene::Start;
 
+/// Why a state cannot be set.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StateError {
+    #[error("{name} has {got} values, not {expected}")]
+    Length {
+        name: &'static str,
+        expected: usize,
+        got: usize,
+    },
+    #[error("{name}[{index}] is not a finite number")]
+    NotFinite { name: &'static str, index: usize },
+    #[error("qpos[3..7], the root quaternion, has norm {norm}, not 1")]
+    NotUnitQuaternion { norm: f64 },
+}
+
 /// Joint velocities in observations are clamped to ±10, as in the reference.
 pub const QVEL_CLAMP: f64 = 10.0;
 
@@ -51,6 +66,15 @@ macro_rules! body_queries {
         }
         fn push_link_poses(&self, out: &mut Vec<$crate::sim::physics::LinkPose>) {
             self.body.push_link_poses(out);
+        }
+        fn state(&self) -> $crate::sim::physics::State {
+            $crate::sim::physics::State {
+                qpos: self.body.qpos.clone(),
+                qvel: self.body.qvel.clone(),
+            }
+        }
+        fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<(), $crate::env::StateError> {
+            self.body.set_state(qpos, qvel)
         }
     };
 }
@@ -110,6 +134,35 @@ impl AntBody {
             .set_state(&qpos, &qvel)
             .expect("sizes from the model");
         self.read_state();
+    }
+
+    /// Puts the robot in `qpos`, `qvel`, checked first: the lengths, every
+    /// value finite, the root quaternion unit (to 1e-6).
+    pub fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<(), StateError> {
+        for (name, values, expected) in [
+            ("qpos", qpos, self.robot.nq()),
+            ("qvel", qvel, self.robot.nv()),
+        ] {
+            if values.len() != expected {
+                return Err(StateError::Length {
+                    name,
+                    expected,
+                    got: values.len(),
+                });
+            }
+            if let Some(index) = values.iter().position(|v| !v.is_finite()) {
+                return Err(StateError::NotFinite { name, index });
+            }
+        }
+        let norm = qpos[3..7].iter().map(|q| q * q).sum::<f64>().sqrt();
+        if (norm - 1.0).abs() > 1e-6 {
+            return Err(StateError::NotUnitQuaternion { norm });
+        }
+        self.world
+            .set_state(qpos, qvel)
+            .expect("lengths checked above");
+        self.read_state();
+        Ok(())
     }
 
     pub fn step(&mut self, action: &[f64]) -> Result<(), PhysicsError> {

@@ -28,10 +28,11 @@ pub mod walk;
 
 use std::ops::Range;
 
-use crate::sim::physics::{LinkPose, PhysicsConfig};
+use crate::sim::physics::{LinkPose, PhysicsConfig, State};
 use crate::sim::randomize::Randomization;
 use crate::sim::robot::RobotModel;
 use crate::sim::scene::Scene;
+pub use body::StateError;
 
 /// What a step reports besides observation and reward; fields a scene does
 /// not use stay 0.
@@ -97,6 +98,13 @@ pub trait Env: Send {
     /// Appends every robot link's pose now, in the model's link order (a
     /// 3D replay records them after reset and every step).
     fn push_link_poses(&self, out: &mut Vec<LinkPose>);
+    /// The robot's state now, MuJoCo's layout ([`crate::sim::physics`]).
+    fn state(&self) -> State;
+    /// Puts the robot in `qpos`, `qvel` (MuJoCo's layout), as Gymnasium's
+    /// MuJoCo envs' `set_state`: the episode's clock, objects and goals
+    /// stay, the next step starts from there. An error names what is wrong
+    /// (a length, a non-finite value, a quaternion that is not unit).
+    fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<(), StateError>;
     /// The targets an episode shows in pictures (the maze's goal).
     fn targets(&self) -> Vec<[f64; 2]> {
         Vec::new()
@@ -141,6 +149,12 @@ macro_rules! forward_env_queries {
         }
         fn push_link_poses(&self, out: &mut Vec<$crate::sim::physics::LinkPose>) {
             self.env.push_link_poses(out);
+        }
+        fn state(&self) -> $crate::sim::physics::State {
+            self.env.state()
+        }
+        fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<(), $crate::env::StateError> {
+            self.env.set_state(qpos, qvel)
         }
         fn targets(&self) -> Vec<[f64; 2]> {
             self.env.targets()
