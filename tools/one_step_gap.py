@@ -27,8 +27,9 @@ contact impulse of the step (total mass times the change of the centre of
 mass's vertical velocity, plus gravity's impulse: error over its mean), and
 foot slip (the horizontal motion of each lower leg's tip that started
 within the contact margin of the floor: RMS difference). Split by regime at
-the step's start (MuJoCo's contacts): feet only, torso touching (a torso
-geom in contact), a joint at its limit (a hinge past its range); and all.
+the step's start (MuJoCo's contacts; a step can be in several): feet only
+(every contact on a lower leg), torso touching (a torso geom in contact), a
+joint at its limit (a hinge past its range); and all.
 Joint-limit impulses are not measured (no engine-neutral readout).
 """
 import argparse
