@@ -493,7 +493,7 @@ fn trace_on_other_physics() {
         nominal
     );
     assert_ne!(
-        text(run(Some("friction_creep = 0.0\n"), "c.csv"), "c.csv"),
+        text(run(Some("solver = \"rapier\"\n"), "c.csv"), "c.csv"),
         nominal
     );
     for (text, says) in [
@@ -543,10 +543,13 @@ fn eval_on_other_physics() {
     };
     let nominal = progress(&eval(None));
     assert_eq!(progress(&eval(Some("# the defaults\n"))), nominal);
+    // The file's keys over the checkpoint's physics (this walker's: rapier).
     assert_ne!(progress(&eval(Some("solver_iterations = 4\n"))), nominal);
+    assert_ne!(progress(&eval(Some("solver = \"mujoco\"\n"))), nominal);
     for (text, says) in [
         ("contact_frequency = -1.0\n", "contact_frequency"),
         ("solver_iteration = 4\n", "solver_iteration"),
+        ("solver = \"bullet\"\n", "expected `rapier` or `mujoco`"),
         ("[randomize]\nmass = 0.1\n", "randomize"),
     ] {
         let out = eval(Some(text));

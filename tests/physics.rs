@@ -1,7 +1,7 @@
 //! Behaviour of the Rapier world that needs no reference simulator: free
 //! fall against the closed form, determinism, and bad input.
 
-use shes::sim::physics::{Base, PhysicsConfig, PhysicsError, World};
+use shes::sim::physics::{Base, PhysicsConfig, PhysicsError, Solver, World};
 use shes::sim::reference::{self, random_controls, standing};
 use shes::sim::robot::RobotModel;
 
@@ -53,8 +53,17 @@ fn free_fall_follows_the_closed_form() {
     }
 }
 
+/// Rapier's solver, whose bits every run from before the mujoco one has
+/// (`tests/soft_constraints.rs` pins the mujoco solver's).
+fn rapier() -> PhysicsConfig {
+    PhysicsConfig {
+        solver: Solver::Rapier,
+        ..PhysicsConfig::default()
+    }
+}
+
 fn run_random(model: &RobotModel, steps: usize) -> (u64, Vec<f64>) {
-    let s = reference::trajectory(model, &PhysicsConfig::default(), steps).unwrap();
+    let s = reference::trajectory(model, &rapier(), steps).unwrap();
     (s.bits_hash(), s.qpos)
 }
 

@@ -342,7 +342,10 @@ fn tensorboard_equals_metrics(run: &Path) {
 }
 
 /// With goals 1 m away in one of four diagonal directions (controller
-/// distance 1/√2), the primitive's fitness rises within 8 generations.
+/// distance 1/√2), the primitive's fitness rises within 8 generations, on
+/// the rapier solver. (On the mujoco solver these 8 tiny generations are
+/// too few: its fitness rose on 1 of seeds 0-4, whose starts are higher
+/// and noisier, the ankles' limit kicking the reset pose.)
 #[test]
 fn the_primitive_learns_to_reach_goals() {
     let dir = temp_dir("learn");
@@ -372,6 +375,8 @@ fn the_primitive_learns_to_reach_goals() {
             "sigma=0.05",
             "--set",
             "controller_distance=0.7071",
+            "--set",
+            "solver=\"rapier\"",
         ],
         &run,
     );
@@ -765,22 +770,22 @@ fn file_hash(path: &Path) -> u64 {
 fn checkpoints_match_golden_hashes() {
     let dir = temp_dir("golden");
     let cases: [(&str, &[&str], u64); 5] = [
-        ("shes-maze", &["--scene", "maze"], 0x2417_271a_9b0e_178a),
-        ("shes-gather", &["--scene", "gather"], 0x1218_b7c5_2115_8c65),
+        ("shes-maze", &["--scene", "maze"], 0xbf68_ec9d_495e_23a4),
+        ("shes-gather", &["--scene", "gather"], 0xef9e_e585_9d0b_edfd),
         (
             "shes-gather-onehot",
             &["--scene", "gather", "--set", "controller=\"onehot\""],
-            0x8ab3_4df3_1bb2_f55a,
+            0xf890_d78d_0570_6ae7,
         ),
         (
             "es-maze",
             &["--scene", "maze", "--method", "es"],
-            0x1549_528f_a8c4_f611,
+            0x33bb_8ae8_6e51_3167,
         ),
         (
             "es-flagrun",
             &["--scene", "flagrun", "--method", "es"],
-            0x698a_6487_0991_afe0,
+            0xe653_5724_41c0_a6d9,
         ),
     ];
     let mut moved = Vec::new();

@@ -17,12 +17,14 @@
 //!   was chosen (tools/README.md) as one on which MuJoCo's RK4 and Euler, and
 //!   runs from ankles perturbed by ±0.002 rad, agree within 3%.
 //!
-//! Each comparison is made against both MuJoCo integrators.
+//! Each comparison is made against both MuJoCo integrators, for both
+//! solvers; the `mujoco` solver is MuJoCo's Euler step itself, so against
+//! MuJoCo Euler it is held to rounding where the case is not chaotic.
 
 use std::path::{Path, PathBuf};
 
 use shes::app::trace;
-use shes::sim::physics::{Base, PhysicsConfig};
+use shes::sim::physics::{Base, PhysicsConfig, Solver};
 use shes::sim::robot::RobotModel;
 
 fn data(name: &str) -> PathBuf {
@@ -40,9 +42,23 @@ fn start_qpos(model: &RobotModel, base: Base) -> Vec<f64> {
     trace::parse_qpos(text.trim(), model.nq()).expect("valid start qpos")
 }
 
-/// Our trace of `case` and MuJoCo's (`integrator`), row by row.
-fn traces(case: &str, base: Base, integrator: &str) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
-    traces_with(&PhysicsConfig::default(), case, base, integrator)
+const SOLVERS: [Solver; 2] = [Solver::Rapier, Solver::Mujoco];
+
+fn on(solver: Solver) -> PhysicsConfig {
+    PhysicsConfig {
+        solver,
+        ..PhysicsConfig::default()
+    }
+}
+
+/// Our trace of `case` on `solver` and MuJoCo's (`integrator`), row by row.
+fn traces(
+    solver: Solver,
+    case: &str,
+    base: Base,
+    integrator: &str,
+) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    traces_with(&on(solver), case, base, integrator)
 }
 
 fn traces_with(
@@ -89,13 +105,17 @@ fn joint_rms(ours: &[Vec<f64>], theirs: &[Vec<f64>]) -> f64 {
 
 #[test]
 fn fixed_base_joint_angles_follow_mujoco() {
-    for integrator in ["rk4", "euler"] {
-        let (ours, theirs) = traces("fixed_sine", Base::Fixed, integrator);
+    for (solver, integrator) in SOLVERS.into_iter().flat_map(|s| [(s, "rk4"), (s, "euler")]) {
+        let (ours, theirs) = traces(solver, "fixed_sine", Base::Fixed, integrator);
         let rms = joint_rms(&ours, &theirs);
+        let solver = solver.name();
         println!(
-            "fixed-base sine vs MuJoCo {integrator}: joint-angle RMS over 2 s = {rms:.2e} rad"
+            "{solver} solver, fixed-base sine vs MuJoCo {integrator}: joint-angle RMS over 2 s = {rms:.2e} rad"
         );
         assert!(rms <= 0.02, "joint RMS {rms} rad > 0.02 vs {integrator}");
+        if (solver, integrator) == ("mujoco", "euler") {
+            assert!(rms < 1e-5, "the mujoco solver: joint RMS {rms} vs Euler");
+        }
         // The root must not move at all.
         for row in &ours {
             assert_eq!(&row[qpos(0)..qpos(7)], &ours[0][qpos(0)..qpos(7)]);
@@ -112,7 +132,7 @@ fn explicit_coriolis_is_mujoco_eulers_scheme() {
     let rms = |explicit_coriolis| {
         let config = PhysicsConfig {
             explicit_coriolis,
-            ..PhysicsConfig::default()
+            ..on(Solver::Rapier)
         };
         let (ours, theirs) = traces_with(&config, "fixed_sine", Base::Fixed, "euler");
         joint_rms(&ours, &theirs)
@@ -135,32 +155,37 @@ const SETTLE_TOLERANCE: f64 = 0.03;
 
 #[test]
 fn settling_height_matches_mujoco() {
-    for integrator in ["rk4", "euler"] {
-        let (ours, theirs) = traces("settle", Base::Free, integrator);
+    for (solver, integrator) in SOLVERS.into_iter().flat_map(|s| [(s, "rk4"), (s, "euler")]) {
+        let (ours, theirs) = traces(solver, "settle", Base::Free, integrator);
+        let solver = solver.name();
         for (row, t) in [(10, "1 s"), (20, "2 s")] {
             let (z_ours, z_theirs) = (ours[row][qpos(2)], theirs[row][qpos(2)]);
             let gap = (z_ours - z_theirs).abs();
             println!(
-                "settle vs MuJoCo {integrator}: torso z at {t} ours {z_ours:.4} MuJoCo {z_theirs:.4} (gap {gap:.4})"
+                "{solver} solver, settle vs MuJoCo {integrator}: torso z at {t} ours {z_ours:.4} MuJoCo {z_theirs:.4} (gap {gap:.5})"
             );
             assert!(
                 gap <= SETTLE_TOLERANCE,
                 "settling height off by {gap} at {t} vs {integrator}"
             );
+            if (solver, integrator) == ("mujoco", "euler") {
+                assert!(gap < 1e-4, "the mujoco solver: settling gap {gap} vs Euler");
+            }
         }
     }
 }
 
 #[test]
 fn trot_displacement_matches_mujoco() {
-    for integrator in ["rk4", "euler"] {
-        let (ours, theirs) = traces("trot", Base::Free, integrator);
+    for (solver, integrator) in SOLVERS.into_iter().flat_map(|s| [(s, "rk4"), (s, "euler")]) {
+        let (ours, theirs) = traces(solver, "trot", Base::Free, integrator);
+        let solver = solver.name();
         let (a, b) = (ours.last().unwrap(), theirs.last().unwrap());
         let dx_ours = a[qpos(0)] - ours[0][qpos(0)];
         let dx_theirs = b[qpos(0)] - theirs[0][qpos(0)];
         let rel = (dx_ours - dx_theirs) / dx_theirs;
         println!(
-            "trot vs MuJoCo {integrator}: x at 10 s ours {dx_ours:.3} m, MuJoCo {dx_theirs:.3} m ({:+.1}%); y ours {:.3} MuJoCo {:.3}",
+            "{solver} solver, trot vs MuJoCo {integrator}: x at 10 s ours {dx_ours:.3} m, MuJoCo {dx_theirs:.3} m ({:+.1}%); y ours {:.3} MuJoCo {:.3}",
             100.0 * rel,
             a[qpos(1)],
             b[qpos(1)]
@@ -191,7 +216,7 @@ fn creep_emulation_is_what_closes_the_settling_gap() {
     let controls = trace::parse_controls(&text, "settle", 8).expect("controls parse");
     let config = PhysicsConfig {
         friction_creep: 0.0,
-        ..PhysicsConfig::default()
+        ..on(Solver::Rapier)
     };
     let ours = trace::run(
         &model,

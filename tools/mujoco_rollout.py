@@ -91,10 +91,10 @@ class ShesBody:
     its walls, which Rapier's bits depend on): the harness's own check,
     which must reproduce `shes eval`."""
 
-    def __init__(self, urdf, params, integrator, scene):
+    def __init__(self, urdf, params, integrator, scene, solver=None):
         import shes
 
-        self.env = shes.ShesEnv(scene=scene, episode_steps=10_000)
+        self.env = shes.ShesEnv(scene=scene, episode_steps=10_000, solver=solver)
         self.robot = slice(*self.env._core.robot_obs)
         self.name = "shes (through this harness)"
         self.obs_gap = 0.0
@@ -310,6 +310,7 @@ def run_gather(body, policy, a):
         "score_std": float(np.std(scores)),
         "score_best": float(np.mean(bests)),
         "scores": scores,
+        "scores_best": bests,
         "terminated": falls,
     }
 
@@ -326,6 +327,9 @@ def main():
     ap.add_argument("--integrator", choices=["euler", "rk4"], default="euler")
     ap.add_argument("--engine", choices=["mujoco", "shes"], default="mujoco",
                     help="shes: the same harness on shes's physics (needs the shes package), its own check")
+    ap.add_argument("--solver", choices=["mujoco", "rapier"],
+                    help="with --engine shes: its solver (default: the default physics'; "
+                         "a run trained before the mujoco solver was on rapier)")
     ap.add_argument("--urdf", default=DEFAULT_URDF)
     ap.add_argument("--params", default=DEFAULT_PARAMS)
     a = ap.parse_args()
@@ -336,7 +340,10 @@ def main():
     if task not in runs:
         sys.exit(f"{a.policy}: scene {policy.doc['scene']!r}; give --task flagrun, gather or walk")
     scene = {"walk": "ant"}.get(task, task)
-    body = (MujocoBody if a.engine == "mujoco" else ShesBody)(a.urdf, a.params, a.integrator, scene)
+    if a.engine == "mujoco":
+        body = MujocoBody(a.urdf, a.params, a.integrator, scene)
+    else:
+        body = ShesBody(a.urdf, a.params, a.integrator, scene, a.solver)
     report = {"engine": body.name, "task": task, **runs[task](body, policy, a)}
     if hasattr(body, "check") and task == "gather":
         # The task logic's own check: its observations against the env's.

@@ -225,6 +225,7 @@ mod tests {
         assert_eq!(a, compute(Solver::Rapier));
         assert_ne!(compute(Solver::Mujoco), a);
         let other = fingerprint_on(PhysicsConfig {
+            solver: Solver::Rapier,
             solver_iterations: 2,
             ..PhysicsConfig::default()
         });

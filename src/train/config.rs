@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::es::EsConfig;
 use crate::hrl::{ControllerKind, GoalEncoding, PrimitiveObs};
 use crate::policy::Init;
+use crate::sim::physics::Solver;
 use crate::sim::randomize::Randomization;
 
 /// What is trained: the config's `method`. (The ES seam that a method
@@ -122,6 +123,11 @@ pub struct TrainConfig {
     /// uniform in 1..=this (0: off).
     #[serde(skip_serializing_if = "is_zero_count")]
     pub randomize_substeps: usize,
+    /// The physics' contact and limit model: `mujoco` (MuJoCo's soft
+    /// constraints and Euler step, the paper's task) or `rapier` (Rapier's
+    /// solver, closer to the continuous-time dynamics). A run recorded
+    /// before the key existed was on `rapier` ([`TrainConfig::from_stored`]).
+    pub solver: Solver,
 }
 
 fn is_zero_count(n: &usize) -> bool {
@@ -171,6 +177,7 @@ impl Default for TrainConfig {
             randomize_mass: 0.0,
             randomize_solver_iterations: 0,
             randomize_substeps: 0,
+            solver: Solver::Mujoco,
         }
     }
 }
@@ -212,6 +219,8 @@ pub struct Resolved {
     pub es: EsConfig,
     /// Domain randomisation of training episodes.
     pub randomize: Randomization,
+    /// The physics' contact and limit model.
+    pub solver: Solver,
     /// Env steps per episode (overrides the scene's).
     pub episode_steps: u64,
     /// Every network's hidden layers and first parameters.
@@ -258,7 +267,7 @@ pub struct Schedule {
 
 impl Resolved {
     /// `scene` with this config's episode length and `robot`, on the
-    /// default physics with this config's randomisation: what the run's
+    /// default physics with this config's solver and randomisation: what the run's
     /// envs are made of.
     pub fn scenario(
         &self,
@@ -268,6 +277,7 @@ impl Resolved {
         let mut scenario =
             crate::env::Scenario::new(scene.with_episode_steps(self.episode_steps), robot);
         scenario.randomize = self.randomize;
+        scenario.physics.solver = self.solver;
         scenario
     }
 }
@@ -293,6 +303,7 @@ impl TrainConfig {
         Ok(Resolved {
             es: self.es(),
             randomize: self.randomization(),
+            solver: self.solver,
             episode_steps: self.episode_steps,
             hidden: self.hidden.clone(),
             init: self.init,
@@ -348,6 +359,21 @@ impl TrainConfig {
             file: file.into(),
             message: e.to_string(),
         })
+    }
+
+    /// Reads a config a run stored (its `config.toml`, a checkpoint's): as
+    /// [`TrainConfig::from_file`], but one without `solver` was written
+    /// before the key existed, when every run was on `rapier`.
+    pub fn from_stored(text: &str, file: &str) -> Result<TrainConfig, ConfigError> {
+        let bad = |e: toml::de::Error| ConfigError::File {
+            file: file.into(),
+            message: e.to_string(),
+        };
+        let mut table: toml::Table = toml::from_str(text).map_err(bad)?;
+        table
+            .entry("solver")
+            .or_insert_with(|| Solver::Rapier.name().into());
+        toml::Value::Table(table).try_into().map_err(bad)
     }
 
     /// The TOML text written to `RUN/config.toml` and into checkpoints.

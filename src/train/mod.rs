@@ -199,7 +199,7 @@ impl Run {
         let config_path = dir.join("config.toml");
         let text = std::fs::read_to_string(&config_path)
             .with_context(|| format!("{} is not a run folder (no config.toml)", dir.display()))?;
-        let config = TrainConfig::from_file(&text, &config_path.display().to_string())?;
+        let config = TrainConfig::from_stored(&text, &config_path.display().to_string())?;
         let scene_path = dir.join("scene.toml");
         let scene_text = crate::fsutil::read_text(&scene_path)?;
         let robot = run_robot(dir, robot)?;
@@ -215,7 +215,7 @@ impl Run {
             trained_on = bits;
             // Compared as settings, not text: a key added since the run
             // began takes its default on both sides.
-            let saved = TrainConfig::from_file(&saved_config, &latest.display().to_string())?;
+            let saved = TrainConfig::from_stored(&saved_config, &latest.display().to_string())?;
             if saved != run.config {
                 bail!(
                     "{}: its config differs from {}",
@@ -294,7 +294,7 @@ impl Run {
         cancel: Arc<AtomicBool>,
     ) -> Result<Run> {
         let origin = format!("{} (from the writing process)", dir.display());
-        let config = TrainConfig::from_file(config_text, &origin)?;
+        let config = TrainConfig::from_stored(config_text, &origin)?;
         let mut run = Run::assemble(dir, config, scene_text, robot, cancel, false)?;
         let checkpoint::Checkpoint { bits, states, .. } =
             checkpoint::decode(checkpoint_bytes, &origin)?;

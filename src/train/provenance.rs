@@ -40,12 +40,17 @@ pub struct Provenance {
     pub bits_fingerprint: Fingerprint,
     /// The physics' contact and limit model (runs from before it was
     /// recorded were all on Rapier's).
-    #[serde(default)]
+    #[serde(default = "before_the_key")]
     pub solver: Solver,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub unfingerprinted_until_generation: Option<u64>,
     #[serde(default, rename = "bits_switch", skip_serializing_if = "Vec::is_empty")]
     pub switches: Vec<BitsSwitch>,
+}
+
+/// The solver of a record that names none: every run was on Rapier's then.
+fn before_the_key() -> Solver {
+    Solver::Rapier
 }
 
 /// A resume on other bits, accepted.

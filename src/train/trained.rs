@@ -38,7 +38,7 @@ impl Trained {
             states,
         } = checkpoint::load(path)?;
         let config =
-            TrainConfig::from_file(&config_text, &format!("{} (its config)", path.display()))?;
+            TrainConfig::from_stored(&config_text, &format!("{} (its config)", path.display()))?;
         let resolved = config.resolve()?;
         let run = path
             .parent()

@@ -34,11 +34,12 @@ pub struct EvalArgs {
     /// `tools/mujoco_rollout.py` reads too.
     #[arg(long)]
     flags: Option<PathBuf>,
-    /// Evaluate on other physics: a TOML file of physics keys (any subset
-    /// of timestep, frame_skip, gravity, solver_iterations,
-    /// contact_frequency, contact_damping_ratio, friction_creep,
-    /// explicit_coriolis, divergence_speed), to see how a policy fares off
-    /// the physics it was trained on.
+    /// Evaluate on other physics: a TOML file of physics keys over the
+    /// checkpoint's own (any subset of solver = "mujoco" | "rapier",
+    /// timestep, frame_skip, gravity, solver_iterations, contact_frequency,
+    /// contact_damping_ratio, friction_creep, explicit_coriolis,
+    /// divergence_speed), to see how a policy fares off the physics it was
+    /// trained on.
     #[arg(long, value_name = "FILE.toml")]
     physics: Option<PathBuf>,
     #[command(flatten)]
@@ -100,7 +101,7 @@ pub fn eval(args: EvalArgs) -> Result<()> {
         eprintln!("{warning}");
     }
     if let Some(path) = physics {
-        trained.world.physics = read_physics(&path)?;
+        trained.world.physics = read_physics(&path, &trained.world.physics)?;
     }
     let flags = flags.as_deref().map(read_flags).transpose()?;
     let report = pool(threads)?.install(|| trained.evaluate(episodes, seed, flags.as_deref()))?;

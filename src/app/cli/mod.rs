@@ -161,20 +161,24 @@ pub fn run() -> Result<()> {
 }
 
 /// A physics file (`eval --physics`, `trace --physics`): [`PhysicsConfig`]
-/// keys, validated; errors name the file and the key.
-fn read_physics(path: &Path) -> Result<PhysicsConfig> {
+/// keys over `base`'s (the checkpoint's physics, or the default), validated;
+/// errors name the file and the key.
+fn read_physics(path: &Path, base: &PhysicsConfig) -> Result<PhysicsConfig> {
     let text = crate::fsutil::read_text(path)?;
-    let is_randomised =
-        toml::from_str::<toml::Table>(&text).is_ok_and(|t| t.contains_key("randomize"));
+    // The whole message: a type error names no key, but its snippet shows
+    // the line that has it.
+    let bad =
+        |e: toml::de::Error| anyhow::anyhow!("{}: {}", path.display(), e.to_string().trim_end());
+    let given: toml::Table = toml::from_str(&text).map_err(bad)?;
     anyhow::ensure!(
-        !is_randomised,
+        !given.contains_key("randomize"),
         "{}: randomize: a physics file gives one physics, not a randomised one",
         path.display()
     );
-    let config: PhysicsConfig = toml::from_str(&text)
-        // The whole message: a type error names no key, but its snippet
-        // shows the line that has it.
-        .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.to_string().trim_end()))?;
+    // The file's keys over `base`'s.
+    let mut table = toml::Table::try_from(base).expect("a physics config serialises");
+    table.extend(given);
+    let config: PhysicsConfig = toml::Value::Table(table).try_into().map_err(bad)?;
     config
         .validate()
         .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;

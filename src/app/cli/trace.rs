@@ -54,7 +54,7 @@ pub fn trace_controls(args: TraceArgs) -> Result<()> {
         None => model.reference_qpos(),
     };
     let physics = match physics {
-        Some(path) => super::read_physics(&path)?,
+        Some(path) => super::read_physics(&path, &PhysicsConfig::default())?,
         None => PhysicsConfig::default(),
     };
     let base = if fixed_base { Base::Fixed } else { Base::Free };

@@ -103,9 +103,16 @@ struct Limit {
 
 /// Why a robot cannot take the MuJoCo solver.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("link '{link}' has a box shape: the mujoco solver's contacts cover spheres and capsules")]
-pub struct UnsupportedShape {
-    pub link: String,
+pub enum SoftModelError {
+    #[error(
+        "link '{link}' has a box shape: the mujoco solver's contacts cover spheres and capsules"
+    )]
+    BoxShape { link: String },
+    #[error(
+        "the robot's mass matrix at its start pose is not positive definite (a link or joint \
+         without mass, inertia or armature?): the mujoco solver cannot step it"
+    )]
+    SingularMass,
 }
 
 /// The fixed parameters of the constraint model for one robot in one scene.
@@ -132,11 +139,11 @@ impl SoftModel {
         timestep: f64,
         start: &Dynamics,
         hinge_dofs: &[usize],
-    ) -> Result<SoftModel, UnsupportedShape> {
+    ) -> Result<SoftModel, SoftModelError> {
         let nv = start.nv;
         let mut inverse_mass = vec![0.0; nv * nv];
         let mut factor = start.mass.clone();
-        cholesky_in_place(&mut factor, nv).expect("a mass matrix is positive definite");
+        cholesky_in_place(&mut factor, nv).map_err(|_| SoftModelError::SingularMass)?;
         for c in 0..nv {
             let column = &mut inverse_mass[c * nv..(c + 1) * nv];
             column[c] = 1.0;
@@ -145,7 +152,7 @@ impl SoftModel {
         let mut geoms = Vec::new();
         for (l, link) in robot.links.iter().enumerate() {
             for (shape, body_com) in link.shapes.iter().zip(&link.shape_body_coms) {
-                let shape = geom_shape(shape).ok_or_else(|| UnsupportedShape {
+                let shape = geom_shape(shape).ok_or_else(|| SoftModelError::BoxShape {
                     link: link.name.clone(),
                 })?;
                 let state = &start.links[l];

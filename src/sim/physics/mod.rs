@@ -68,12 +68,13 @@ const SCENE_GROUP: Group = Group::GROUP_2;
 pub enum Solver {
     /// Rapier's own: rigid contacts with a softness, projected Gauss-Seidel
     /// over `solver_iterations` substeps, and the friction creep emulation.
-    /// Closer to the continuous-time dynamics at 0.02 s than MuJoCo's Euler.
-    #[default]
+    /// Closer to the continuous-time dynamics at 0.02 s than MuJoCo's Euler;
+    /// every run from before the `"mujoco"` solver is on it.
     Rapier,
     /// MuJoCo's soft constraints and Euler step ([`crate::sim::constraint`]):
     /// the dynamics of the paper's task, MuJoCo at 0.02 s. The Rapier-only
     /// keys (`solver_iterations`, `contact_*`, `friction_creep`) are unused.
+    #[default]
     Mujoco,
 }
 
@@ -215,7 +216,7 @@ pub enum PhysicsError {
     #[error("expected {expected} values, got {got}")]
     BadLength { expected: usize, got: usize },
     #[error(transparent)]
-    Unsupported(#[from] crate::sim::constraint::UnsupportedShape),
+    Unsupported(#[from] crate::sim::constraint::SoftModelError),
 }
 
 /// The MuJoCo-layout state of the robot.
@@ -287,7 +288,7 @@ struct Motor {
 enum Stepper {
     Rapier,
     Soft(Box<soft_step::SoftStep>),
-    Unsupported(crate::sim::constraint::UnsupportedShape),
+    Unsupported(crate::sim::constraint::SoftModelError),
 }
 
 /// The robot in its scene, on Rapier.

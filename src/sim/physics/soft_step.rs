@@ -9,7 +9,7 @@ use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 
 use super::{HingeHandles, PhysicsError, PhysicsWorld, StaticBox};
-use crate::sim::constraint::{Dynamics, LinkState, SoftModel, SoftSolver, UnsupportedShape};
+use crate::sim::constraint::{Dynamics, LinkState, SoftModel, SoftModelError, SoftSolver};
 use crate::sim::robot::RobotModel;
 
 /// The solver's model, its buffers and the link map.
@@ -51,7 +51,7 @@ impl SoftStep {
         mut parts: Parts,
         robot: &RobotModel,
         walls: &[StaticBox],
-    ) -> Result<SoftStep, UnsupportedShape> {
+    ) -> Result<SoftStep, SoftModelError> {
         let link_ids: Vec<usize> = parts
             .links
             .iter()

@@ -446,7 +446,7 @@ fn open_existing(
         return Ok(None);
     }
     let text = crate::fsutil::read_text(&config_path)?;
-    let recorded = TrainConfig::from_file(&text, &config_path.display().to_string())?;
+    let recorded = TrainConfig::from_stored(&text, &config_path.display().to_string())?;
     let wanted = p.config();
     if let Some(key) = recorded.first_difference(&wanted) {
         let (a, b) = (recorded.to_table(), wanted.to_table());
