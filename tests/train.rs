@@ -1024,3 +1024,37 @@ fn a_run_without_a_fingerprint_resumes_and_evaluates_with_a_note() {
     );
     assert!(checkpoint_bits(&ckpt).is_some());
 }
+
+/// A run records its solver; one made with the mujoco solver cannot resume
+/// on the rapier one (its config.toml edited), nor the other way round,
+/// and a stored config without the key is a rapier run's.
+#[test]
+fn a_resume_across_solvers_is_refused() {
+    let dir = temp_dir("solvers");
+    let run = dir.join("run");
+    train_ok(
+        &[&["--generations", "1", "--scene", "maze"], TINY].concat(),
+        &run,
+    );
+    let config = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    assert!(config.contains("solver = \"mujoco\""), "{config}");
+    let provenance = std::fs::read_to_string(run.join("provenance.toml")).unwrap();
+    assert!(provenance.contains("solver = \"mujoco\""), "{provenance}");
+    for edited in [
+        config.replace("solver = \"mujoco\"", "solver = \"rapier\""),
+        // Read as a run from before the key: rapier's.
+        config.replace("solver = \"mujoco\"\n", ""),
+    ] {
+        std::fs::write(run.join("config.toml"), edited).unwrap();
+        let out = shes()
+            .args(["train", "--quiet", "--generations", "2", "--resume"])
+            .arg(&run)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && err.contains("differs") && !err.contains("panicked"),
+            "{err}"
+        );
+    }
+}

@@ -65,11 +65,14 @@ def yaw_of(q):
 class MujocoBody:
     """The robot in MuJoCo: reset to the start pose, step 0.1 s, read out."""
 
-    def __init__(self, urdf, params, integrator, scene):
-        spec, _, _ = build_spec(urdf, params, integrator=integrator)
+    def __init__(self, urdf, params, integrator, scene, timestep=0.02):
+        spec, _, _ = build_spec(urdf, params, integrator=integrator, timestep=timestep)
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
-        self.name = f"mujoco {mujoco.__version__} {integrator}"
+        # The env step stays 0.1 s.
+        self.frame_skip = round(0.1 / timestep)
+        self.name = f"mujoco {mujoco.__version__} {integrator}" + (
+            "" if timestep == 0.02 else f" {timestep} s x {self.frame_skip}")
 
     def reset(self, seed=0):
         mujoco.mj_resetData(self.model, self.data)
@@ -77,7 +80,7 @@ class MujocoBody:
 
     def step(self, action):
         r = self.model.actuator_ctrlrange
-        env_step(self.model, self.data, np.clip(action, r[:, 0], r[:, 1]))
+        env_step(self.model, self.data, np.clip(action, r[:, 0], r[:, 1]), self.frame_skip)
 
     def state(self):
         """(torso x, y, z, yaw, the robot part of the observation)."""
@@ -325,6 +328,8 @@ def main():
     ap.add_argument("--episodes", type=int, default=None)
     ap.add_argument("--steps", type=int, help="walk: the episode length (default: the scene's)")
     ap.add_argument("--integrator", choices=["euler", "rk4"], default="euler")
+    ap.add_argument("--timestep", type=float, default=0.02,
+                    help="MuJoCo's physics step (s); the env step stays 0.1 s (0.1 / timestep steps)")
     ap.add_argument("--engine", choices=["mujoco", "shes"], default="mujoco",
                     help="shes: the same harness on shes's physics (needs the shes package), its own check")
     ap.add_argument("--solver", choices=["mujoco", "rapier"],
@@ -341,7 +346,9 @@ def main():
         sys.exit(f"{a.policy}: scene {policy.doc['scene']!r}; give --task flagrun, gather or walk")
     scene = {"walk": "ant"}.get(task, task)
     if a.engine == "mujoco":
-        body = MujocoBody(a.urdf, a.params, a.integrator, scene)
+        if abs(0.1 / a.timestep - round(0.1 / a.timestep)) > 1e-9:
+            sys.exit(f"--timestep {a.timestep}: 0.1 s must be a whole number of steps")
+        body = MujocoBody(a.urdf, a.params, a.integrator, scene, a.timestep)
     else:
         body = ShesBody(a.urdf, a.params, a.integrator, scene, a.solver)
     report = {"engine": body.name, "task": task, **runs[task](body, policy, a)}

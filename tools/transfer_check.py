@@ -10,7 +10,10 @@ For each run's final checkpoint (every mark's with --all-marks): `shes eval
 --physics` on the solver, and the MuJoCo column of the same episodes (the
 run's mujoco-gen-NNNNNN.json when it was made from this checkpoint with
 this protocol and lists its episodes' best running totals; otherwise
-tools/mujoco_rollout.py runs, and the file is written). Prints a table per
+tools/mujoco_rollout.py runs, its report kept under --cache, not in the
+run: a rerun of the harness can differ, episode by episode, from the
+report the run's sweep committed, the numpy forward pass's float32 sums
+moving a chaotic gait). Prints a table per
 checkpoint: score_best mean ± standard error in each, whether they are
 within two combined standard errors, falls in each; and the pooled ratio
 shes / MuJoCo of score_best over all checkpoints. Needs the shes Python
@@ -61,17 +64,19 @@ def shes_eval(shes, ckpt, physics, episodes, seed):
     return json.loads(out)
 
 
-def mujoco_eval(shes, ckpt, episodes, seed):
-    """The run's cached MuJoCo report for this checkpoint, or a new one."""
+def mujoco_eval(shes, ckpt, episodes, seed, cache_dir):
+    """The run's MuJoCo report for this checkpoint, or a cached or new one."""
     data = open(ckpt, "rb").read()
     gen = os.path.basename(ckpt)[len("gen-"):-len(".ckpt")]
-    cache = os.path.join(os.path.dirname(os.path.dirname(ckpt)), f"mujoco-gen-{gen}.json")
-    if os.path.exists(cache):
-        with open(cache) as f:
-            v = json.load(f)
-        if (v.get("checkpoint_hash") == fnv1a(data) and v.get("eval_episodes") == episodes
-                and v.get("eval_seed") == seed and "scores_best" in v):
-            return v
+    own = os.path.join(os.path.dirname(os.path.dirname(ckpt)), f"mujoco-gen-{gen}.json")
+    cache = os.path.join(cache_dir, f"{fnv1a(data)}-{episodes}-{seed}.json")
+    for path in (own, cache):
+        if os.path.exists(path):
+            with open(path) as f:
+                v = json.load(f)
+            if (v.get("checkpoint_hash") == fnv1a(data) and v.get("eval_episodes") == episodes
+                    and v.get("eval_seed") == seed and "scores_best" in v):
+                return v
     with tempfile.TemporaryDirectory() as tmp:
         policy = os.path.join(tmp, "policy.json")
         subprocess.run([shes, "export", "--checkpoint", ckpt, "--out", policy], check=True,
@@ -81,14 +86,20 @@ def mujoco_eval(shes, ckpt, episodes, seed):
                              check=True, capture_output=True, text=True).stdout
     v = json.loads(out)
     v.update(eval_episodes=episodes, eval_seed=seed, checkpoint_hash=fnv1a(data))
-    if os.path.exists(cache):
-        # Same protocol and bytes, now with every episode's best total.
-        with open(cache) as f:
-            old = json.load(f)
-        v = {**old, **v}
+    os.makedirs(cache_dir, exist_ok=True)
     with open(cache, "w") as f:
         f.write(json.dumps(v, indent=1) + "\n")
     return v
+
+
+def committed_mujoco(ckpt):
+    """The run's own committed MuJoCo score_best for this checkpoint, if any."""
+    gen = os.path.basename(ckpt)[len("gen-"):-len(".ckpt")]
+    own = os.path.join(os.path.dirname(os.path.dirname(ckpt)), f"mujoco-gen-{gen}.json")
+    if os.path.exists(own):
+        with open(own) as f:
+            return json.load(f).get("score_best")
+    return None
 
 
 def main():
@@ -99,6 +110,8 @@ def main():
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--all-marks", action="store_true")
     ap.add_argument("--json", help="also write the rows here")
+    ap.add_argument("--cache", default="runs/transfer-cache",
+                    help="where MuJoCo reports made here are kept")
     ap.add_argument("--shes", default=os.path.join(os.path.dirname(HERE), "target/release/shes"))
     a = ap.parse_args()
     rows = []
@@ -110,12 +123,13 @@ def main():
             for run in runs_under(folder):
                 for ckpt in checkpoints(run, a.all_marks):
                     s = shes_eval(a.shes, ckpt, physics, a.episodes, a.seed)
-                    m = mujoco_eval(a.shes, ckpt, a.episodes, a.seed)
+                    m = mujoco_eval(a.shes, ckpt, a.episodes, a.seed, a.cache)
                     (sm, sse), (mm, mse) = mean_se(s["scores_best"]), mean_se(m["scores_best"])
                     row = {
                         "checkpoint": os.path.relpath(ckpt),
                         "shes": sm, "shes_se": sse, "shes_falls": s["terminated"],
                         "mujoco": mm, "mujoco_se": mse, "mujoco_falls": m["terminated"],
+                        "mujoco_committed": committed_mujoco(ckpt),
                         "within_2se": abs(sm - mm) <= 2 * math.hypot(sse, mse),
                     }
                     rows.append(row)
