@@ -99,7 +99,7 @@ class ShesBody:
 
         self.env = shes.ShesEnv(scene=scene, episode_steps=10_000, solver=solver)
         self.robot = slice(*self.env._core.robot_obs)
-        self.name = "shes (through this harness)"
+        self.name = "shes (through this harness)" + (f", {solver} solver" if solver else "")
         self.obs_gap = 0.0
 
     def check(self, obs):

@@ -46,7 +46,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 from mujoco_model import DEFAULT_PARAMS, DEFAULT_URDF, build_spec, env_step  # noqa: E402
-from mujoco_rollout import ROOT, MujocoBody, gather_episode  # noqa: E402
+from mujoco_rollout import ROOT, MujocoBody, ShesBody, gather_episode  # noqa: E402
 from run_exported import ExportedPolicy  # noqa: E402
 
 GRAVITY = 9.81
@@ -71,27 +71,6 @@ class Recording:
 
     def state(self):
         return self.body.state()
-
-
-class ShesPlayer:
-    """The harness's shes body on a chosen solver."""
-
-    def __init__(self, solver):
-        import shes
-
-        self.env = shes.ShesEnv(scene="gather", episode_steps=10_000, solver=solver)
-        self.robot = slice(*self.env._core.robot_obs)
-        self.name = f"shes {solver}"
-
-    def reset(self, seed=0):
-        self.obs, self.info = self.env.reset(seed=seed)
-
-    def step(self, action):
-        self.obs, _, _, _, self.info = self.env.step(action)
-
-    def state(self):
-        t = self.info["torso"]
-        return t[0], t[1], t[2], self.info["yaw"], self.obs[self.robot]
 
 
 class MujocoStepper:
@@ -268,7 +247,7 @@ def main():
         scene = tomllib.load(f)
 
     if a.play == "shes":
-        player = ShesPlayer(a.solver)
+        player = ShesBody(DEFAULT_URDF, DEFAULT_PARAMS, "euler", "gather", a.solver)
         body = Recording(player, player.env.state)
     else:
         player = MujocoBody(DEFAULT_URDF, DEFAULT_PARAMS, "euler", "gather")

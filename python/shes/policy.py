@@ -33,6 +33,12 @@ class Agent:
     def generation(self) -> int:
         return self._core.generation
 
+    @property
+    def solver(self) -> str:
+        """The physics it was trained on, ``"mujoco"`` or ``"rapier"``: make
+        its env with ``ShesEnv(..., solver=agent.solver)`` to replay it."""
+        return self._core.solver
+
     def reset(self) -> None:
         self._core.reset()
 

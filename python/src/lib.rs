@@ -446,6 +446,7 @@ struct Policy {
     scene: String,
     method: String,
     generation: u64,
+    solver: Solver,
     inputs: usize,
     outputs: usize,
 }
@@ -485,6 +486,7 @@ impl Policy {
             scene: config.scene.clone(),
             method: config.method.name().to_string(),
             generation: state[0].generation,
+            solver: world.physics.solver,
             inputs: probe.obs_size(),
             outputs: probe.action_size(),
         })
@@ -504,6 +506,13 @@ impl Policy {
     #[getter]
     fn generation(&self) -> u64 {
         self.generation
+    }
+
+    /// The solver it was trained on: "mujoco" or "rapier" (every run from
+    /// before the mujoco solver). Play it in `ShesEnv(solver=...)` of it.
+    #[getter]
+    fn solver(&self) -> &'static str {
+        self.solver.name()
     }
 
     /// Forgets the episode: call at every env reset.

@@ -87,7 +87,9 @@ def test_gather_objects_are_listed_and_marked_when_eaten():
 def _eval_in_python(ckpt, scene, episodes, seed):
     """The evaluation protocol replayed step by step in Python."""
     agent = shes.load_policy(ckpt)
-    env = shes.ShesEnv(scene=scene, evaluation=True)
+    # Trained before the mujoco solver: on rapier, which shes.eval keeps.
+    assert agent.solver == "rapier"
+    env = shes.ShesEnv(scene=scene, evaluation=True, solver=agent.solver)
     scores, progress, goals = [], 0.0, 0
     for e in range(episodes):
         obs, info = env.reset(seed=shes._core.evaluation_seed(seed, e))
@@ -335,7 +337,7 @@ def test_an_exported_policy_acts_as_the_rust_one(run, scene):
     assert doc["format"] == "shes-policy" and doc["version"] == 1
     exported = _run_exported().ExportedPolicy(doc)
     agent = shes.load_policy(ckpt)
-    env = shes.ShesEnv(scene=scene, evaluation=True)
+    env = shes.ShesEnv(scene=scene, evaluation=True, solver=agent.solver)
     obs, info = env.reset(seed=shes._core.evaluation_seed(1000, 0))
     agent.reset(), exported.reset()
     worst = 0.0
