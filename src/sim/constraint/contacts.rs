@@ -55,6 +55,18 @@ pub fn contact_frame(normal: Vector3<f64>, hint: Option<Vector3<f64>>) -> [Vecto
     [x, y, x.cross(&y)]
 }
 
+impl AaBox {
+    /// Whether a shape within `bound` of `center` may come within
+    /// `threshold` of the box: the pair tests' conservative screen (a
+    /// little slack, so that rounding never drops a contact they make).
+    pub fn may_touch(&self, center: Vector3<f64>, bound: f64, threshold: f64) -> bool {
+        let outside = (center - self.center).abs() - self.half;
+        let gap2: f64 = outside.iter().map(|d| d.max(0.0).powi(2)).sum();
+        let reach = bound + threshold + 1e-9;
+        gap2 <= reach * reach
+    }
+}
+
 /// A sphere against the floor.
 pub fn floor_sphere(center: Vector3<f64>, radius: f64, threshold: f64, out: &mut Vec<Contact>) {
     floor_sphere_with_hint(center, radius, threshold, None, out);
@@ -364,5 +376,57 @@ fn second_point(
             }
         }
         Some(sign * t2)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The screen never drops a contact the pair tests make: capsules and
+    /// spheres in random poses near a box, screened and not.
+    #[test]
+    fn the_box_screen_keeps_every_contact() {
+        let b = AaBox {
+            center: Vector3::new(1.0, -2.0, 0.5),
+            half: Vector3::new(0.5, 2.0, 0.5),
+        };
+        let mut state = 7u64;
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        let (mut found, mut touching) = (Vec::new(), 0);
+        for _ in 0..20_000 {
+            let center = b.center + Vector3::new(next() * 1.2, next() * 2.7, next() * 1.2);
+            let axis = Vector3::new(next(), next(), next()).normalize();
+            let (half_length, radius, threshold) = (0.2 * (1.0 + next()), 0.08, 0.02);
+            found.clear();
+            capsule_box(center, axis, half_length, radius, &b, threshold, &mut found);
+            sphere_box(center, 0.25, &b, threshold, &mut found);
+            let capsule_kept = b.may_touch(center, half_length + radius, threshold);
+            let sphere_kept = b.may_touch(center, 0.25, threshold);
+            let mut screened = Vec::new();
+            if capsule_kept {
+                capsule_box(
+                    center,
+                    axis,
+                    half_length,
+                    radius,
+                    &b,
+                    threshold,
+                    &mut screened,
+                );
+            }
+            if sphere_kept {
+                sphere_box(center, 0.25, &b, threshold, &mut screened);
+            }
+            assert_eq!(found, screened, "at {center:?}");
+            touching += usize::from(!found.is_empty());
+        }
+        // The poses do touch.
+        assert!(touching > 2_000, "{touching}");
     }
 }

@@ -347,7 +347,11 @@ impl SoftSolver {
                     let c = pose * nalgebra::Point3::from(center);
                     contacts::floor_sphere(c.coords, radius, threshold, &mut self.found);
                     push(&mut self.found, 1.0, &mut self.contacts);
-                    for wall in &model.walls {
+                    for wall in model
+                        .walls
+                        .iter()
+                        .filter(|w| w.may_touch(c.coords, radius, threshold))
+                    {
                         contacts::sphere_box(c.coords, radius, wall, threshold, &mut self.found);
                     }
                     push(&mut self.found, -1.0, &mut self.contacts);
@@ -362,7 +366,12 @@ impl SoftSolver {
                     let a = pose.rotation * axis;
                     contacts::floor_capsule(c, a, half_length, radius, threshold, &mut self.found);
                     push(&mut self.found, 1.0, &mut self.contacts);
-                    for wall in &model.walls {
+                    let bound = radius + half_length;
+                    for wall in model
+                        .walls
+                        .iter()
+                        .filter(|w| w.may_touch(c, bound, threshold))
+                    {
                         contacts::capsule_box(
                             c,
                             a,
