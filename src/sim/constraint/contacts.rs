@@ -61,7 +61,7 @@ impl AaBox {
     /// little slack, so that rounding never drops a contact they make).
     pub fn may_touch(&self, center: Vector3<f64>, bound: f64, threshold: f64) -> bool {
         let outside = (center - self.center).abs() - self.half;
-        let gap2: f64 = outside.iter().map(|d| d.max(0.0).powi(2)).sum();
+        let gap2: f64 = outside.iter().map(|d| d.max(0.0) * d.max(0.0)).sum();
         let reach = bound + threshold + 1e-9;
         gap2 <= reach * reach
     }

@@ -1,4 +1,5 @@
-//! MuJoCo's soft-constraint parameters: how `solref` and `solimp` turn a
+//! MuJoCo's soft-constraint parameters (powers by `libm`, the same bits on
+//! every machine): how `solref` and `solimp` turn a
 //! row's violation and velocity into its reference acceleration `aref` and
 //! its regulariser `R` (the Computation chapter of MuJoCo's documentation,
 //! checked against MuJoCo 4.0.1 to rounding).
@@ -93,9 +94,9 @@ impl SolImp {
         let y = if s.power == 1.0 {
             x
         } else if x <= s.midpoint {
-            x.powf(s.power) / s.midpoint.powf(s.power - 1.0)
+            libm::pow(x, s.power) / libm::pow(s.midpoint, s.power - 1.0)
         } else {
-            1.0 - (1.0 - x).powf(s.power) / (1.0 - s.midpoint).powf(s.power - 1.0)
+            1.0 - libm::pow(1.0 - x, s.power) / libm::pow(1.0 - s.midpoint, s.power - 1.0)
         };
         s.d0 + y * (s.dmax - s.d0)
     }
