@@ -590,6 +590,9 @@ fn a_flagrun_walker_seeds_the_shes_primitive() {
                 "randomize_contact=0.7",
                 "--set",
                 "randomize_friction=0.3",
+                // The contact softness is the rapier solver's.
+                "--set",
+                "solver=\"rapier\"",
             ],
             &["--init-primitive", walker_ckpt.to_str().unwrap()],
         ]

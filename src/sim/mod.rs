@@ -2,8 +2,9 @@
 //!
 //! - [`robot`]: the robot description (URDF + parameters file) as plain data;
 //! - [`physics`]: that robot on Rapier, stepped and read out in MuJoCo's
-//!   `qpos`/`qvel` conventions, its floor contacts on their own path
-//!   ([`floor_contacts`]);
+//!   `qpos`/`qvel` conventions, by one of two solvers: MuJoCo's soft
+//!   constraints and Euler step ([`constraint`], the default) or Rapier's
+//!   own (its floor contacts on their own path, [`floor_contacts`]);
 //! - [`scene`]: the Ant Maze, Ant Gather and Flagrun layouts, as data;
 //! - [`sensors`]: the Gather food and poison range sensors;
 //! - [`randomize`]: domain randomisation, each training episode's physics

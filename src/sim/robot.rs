@@ -146,7 +146,9 @@ pub struct Actuator {
 pub struct ContactParams {
     pub friction: f64,
     pub margin: f64,
-    /// Only the MuJoCo reference tool reads these.
+    /// MuJoCo's solref (time constant, damping ratio) and solimp (d0,
+    /// dmax, width) of the contacts: the `mujoco` solver's, and the
+    /// MuJoCo reference tool's.
     pub mujoco_solref: [f64; 2],
     pub mujoco_solimp: [f64; 3],
 }
@@ -532,6 +534,19 @@ fn check_params(
             params_name,
             "contact",
             "friction and margin must be >= 0",
+        ));
+    }
+    let soft = [c.mujoco_solref.as_slice(), c.mujoco_solimp.as_slice()].concat();
+    check_finite(params_name, "contact", &soft)?;
+    let [d0, dmax, width] = c.mujoco_solimp;
+    if c.mujoco_solref.iter().any(|&x| x <= 0.0)
+        || !(0.0 < d0 && d0 < 1.0 && 0.0 < dmax && dmax < 1.0 && width >= 0.0)
+    {
+        return Err(invalid(
+            params_name,
+            "contact",
+            "mujoco_solref needs a time constant and damping ratio > 0, mujoco_solimp \
+             impedances in (0, 1) and a width >= 0",
         ));
     }
     check_finite(params_name, "start_position", &params.start_position)?;

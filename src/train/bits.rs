@@ -200,7 +200,7 @@ fn hash_soft_contacts(h: &mut Fnv1a) -> usize {
     for t in 0..6 {
         let a = 0.3 * t as f64;
         let center = Vector3::new(0.45 + 0.02 * t as f64, 0.1 * a, 0.02 + 0.05 * a);
-        let axis = Vector3::new(a.cos(), 0.3, a.sin() - 0.5).normalize();
+        let axis = Vector3::new(libm::cos(a), 0.3, libm::sin(a) - 0.5).normalize();
         contacts::capsule_box(center, axis, 0.14, 0.08, &wall, 0.02, &mut found);
         contacts::sphere_box(center, 0.25, &wall, 0.02, &mut found);
         contacts::floor_capsule(center, axis, 0.14, 0.08, 0.02, &mut found);

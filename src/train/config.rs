@@ -454,6 +454,23 @@ impl TrainConfig {
                 message: message.into(),
             })
         };
+        if self.solver == Solver::Mujoco {
+            for (key, on) in [
+                ("randomize_contact", self.randomize_contact != 0.0),
+                (
+                    "randomize_solver_iterations",
+                    self.randomize_solver_iterations != 0,
+                ),
+            ] {
+                if on {
+                    return bad(
+                        key,
+                        "randomises a setting of the rapier solver, which solver = \"mujoco\" \
+                         does not have (set solver = \"rapier\" to use it)",
+                    );
+                }
+            }
+        }
         // Before the ES checks, so that an odd count hears the whole rule.
         if self.method == MethodKind::Shes
             && (self.policies < 4 || !self.policies.is_multiple_of(4))
@@ -523,6 +540,26 @@ impl TrainConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_rapier_solvers_randomisation_is_refused_on_the_mujoco_one() {
+        for key in ["randomize_contact=0.5", "randomize_solver_iterations=4"] {
+            let mut c = TrainConfig::default();
+            c.set(key).unwrap();
+            let e = c.resolve().unwrap_err().to_string();
+            assert!(
+                e.contains(key.split('=').next().unwrap()) && e.contains("rapier"),
+                "{e}"
+            );
+            c.set("solver=\"rapier\"").unwrap();
+            assert!(c.resolve().is_ok());
+        }
+        // A stored config without the key is a rapier run's; a user's, mujoco.
+        let stored = TrainConfig::from_stored("policies = 16\n", "run/config.toml").unwrap();
+        assert_eq!(stored.solver, Solver::Rapier);
+        let user = TrainConfig::from_file("policies = 16\n", "mine.toml").unwrap();
+        assert_eq!(user.solver, Solver::Mujoco);
+    }
 
     #[test]
     fn every_key_is_documented_in_docs_config_md() {
@@ -644,6 +681,8 @@ mod tests {
     fn randomisation_is_off_unless_set_and_reaches_training_envs_only() {
         let mut c = TrainConfig::default();
         assert!(!c.to_toml().contains("randomize"), "off leaves no key");
+        // Contact softness is the rapier solver's.
+        c.set("solver=\"rapier\"").unwrap();
         c.set("randomize_contact=0.7").unwrap();
         c.set("randomize_friction=0.2").unwrap();
         assert_eq!(TrainConfig::from_file(&c.to_toml(), "x").unwrap(), c);
@@ -656,7 +695,8 @@ mod tests {
         // A training episode's physics differs from the nominal one; an
         // evaluation episode's does not.
         use crate::env::Mode;
-        let nominal = crate::env::Scenario::new(scenario.scene.clone(), scenario.robot.clone());
+        let mut nominal = crate::env::Scenario::new(scenario.scene.clone(), scenario.robot.clone());
+        nominal.physics = scenario.physics.clone();
         let run = |s: &crate::env::Scenario, mode: Mode| {
             let mut env = s.env(mode);
             env.reset(11);

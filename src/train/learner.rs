@@ -235,6 +235,18 @@ impl Learner for FlatEs<FlatTask> {
 
 /// The learner a resolved config describes, on `scenario`'s envs.
 pub fn build(config: &Resolved, scenario: &Scenario) -> Result<Box<dyn Learner>, FieldError> {
+    let world = crate::sim::physics::World::with_walls(
+        &scenario.robot,
+        &scenario.physics,
+        crate::sim::physics::Base::Free,
+        &scenario.scene.walls(),
+    );
+    if let Some(why) = world.unsupported() {
+        return Err(FieldError {
+            field: "solver",
+            message: why.to_string(),
+        });
+    }
     let probe = scenario.env(Mode::Training);
     let (obs, actions) = (probe.obs_size(), probe.action_size());
     let scale = scenario

@@ -1,8 +1,10 @@
 //! Contacts as MuJoCo makes them for the robot's spheres and capsules
 //! against the floor (the plane z = 0) and axis-aligned wall boxes: the same
 //! points, normals, distances and tangent frames as MuJoCo 4.0.1's pair
-//! functions (checked against it on over a million random poses, in
-//! `tools/one_step_gap.py`'s reference).
+//! functions. (Written from a description of them checked pair by pair
+//! against MuJoCo on 1.1 M random poses; the floor pairs are pinned by
+//! `tests/soft_constraints.rs`, the wall pairs only by Gather episodes
+//! scoring as in MuJoCo.)
 //!
 //! A pair makes a contact when its surface distance is at most `threshold`
 //! (the two geoms' margins summed); a contact's point is halfway between the

@@ -196,7 +196,9 @@ impl SoftModel {
                 solref: SolRef::DEFAULT,
                 solimp: SolImp::DEFAULT,
             },
-            friction: c.friction,
+            // MuJoCo's floor on friction (mjMINMU): a frictionless cone's
+            // regulariser would be 0.
+            friction: c.friction.max(1e-5),
             margin: 2.0 * c.margin,
         })
     }
@@ -205,6 +207,10 @@ impl SoftModel {
 fn geom_shape(shape: &Shape) -> Option<GeomShape> {
     match *shape {
         Shape::Sphere { center, radius } => Some(GeomShape::Sphere { center, radius }),
+        // A capsule of no length is a sphere (MuJoCo's too).
+        Shape::Capsule { a, b, radius } if (b - a).norm() == 0.0 => {
+            Some(GeomShape::Sphere { center: a, radius })
+        }
         Shape::Capsule { a, b, radius } => {
             let (axis, length) = ((b - a).normalize(), (b - a).norm());
             Some(GeomShape::Capsule {
@@ -331,7 +337,8 @@ impl SoftSolver {
             let pose = &dynamics.links[geom.link].pose;
             let push = |found: &mut Vec<Contact>, sign: f64, contacts: &mut Vec<RobotContact>| {
                 for &contact in found.iter() {
-                    // At or beyond the margin a contact carries no force.
+                    // Beyond the margin a contact carries no force (at
+                    // it, none to speak of).
                     if contact.dist < threshold {
                         contacts.push(RobotContact {
                             contact,

@@ -219,7 +219,9 @@ fn tune_multibody(
         .get_multibody_mut(multibody)
         .expect("just built");
     mb.forward_kinematics(&physics.bodies, true);
-    mb.set_explicit_coriolis(config.explicit_coriolis);
+    // The mujoco solver reads the free accelerations as (M + h·damping)⁻¹ f:
+    // Coriolis forces explicit, as MuJoCo's Euler takes them.
+    mb.set_explicit_coriolis(config.explicit_coriolis || config.solver == Solver::Mujoco);
     // Rapier gives a free root 0.1 angular damping by default; MuJoCo's
     // free joint has the model's (0 for the Ant).
     let root_dofs = if base == Base::Free { 6 } else { 0 };

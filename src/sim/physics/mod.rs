@@ -1,6 +1,13 @@
 //! The robot on Rapier: a reduced-coordinate multibody over a floor, stepped
 //! in MuJoCo's conventions.
 //!
+//! Two solvers ([`Solver`]): `mujoco`, the default, solves the contacts and
+//! limits with MuJoCo's soft-constraint model ([`crate::sim::constraint`],
+//! stepped in `soft_step.rs`: Rapier's multibody for the dynamics, none of
+//! its pipeline); `rapier` runs Rapier's pipeline and contact solver, with
+//! the softness and friction creep below. The notes on the multibody hold
+//! for both; those on contacts are the `rapier` solver's.
+//!
 //! [`World`] is built from a [`RobotModel`] and a [`PhysicsConfig`]; one call
 //! to [`World::step`] applies the controls and advances `frame_skip` physics
 //! steps of `timestep` seconds (0.1 s for the reference Ant). The state reads
@@ -73,7 +80,8 @@ pub enum Solver {
     Rapier,
     /// MuJoCo's soft constraints and Euler step ([`crate::sim::constraint`]):
     /// the dynamics of the paper's task, MuJoCo at 0.02 s. The Rapier-only
-    /// keys (`solver_iterations`, `contact_*`, `friction_creep`) are unused.
+    /// keys (`solver_iterations`, `contact_*`, `friction_creep`,
+    /// `explicit_coriolis`: always explicit here) are unused.
     #[default]
     Mujoco,
 }
@@ -331,6 +339,15 @@ impl World {
     /// builds); a config from a file is validated where it is read.
     pub fn new(model: &RobotModel, config: &PhysicsConfig, base: Base) -> World {
         Self::with_walls(model, config, base, &[])
+    }
+
+    /// Why this world's solver cannot step its robot (every step would
+    /// fail so), if it cannot: for a check before any training.
+    pub fn unsupported(&self) -> Option<&crate::sim::constraint::SoftModelError> {
+        match &self.stepper {
+            Stepper::Unsupported(why) => Some(why),
+            _ => None,
+        }
     }
 
     /// Number of controls (actuators).
